@@ -1,0 +1,105 @@
+"""``maritime-jax`` command-line launcher.
+
+Subcommands: ``evaluate``, ``train``, ``reproduce``, ``sweep``, ``bench {sim,train,sweep}``.
+Bad input prints one line ``maritime-jax: error: ...`` on stderr and exits with code 2, no traceback.
+Handlers live next to the code they drive and are imported lazily, so ``--help`` is instant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+
+class CLIError(ValueError):
+    """Bad user input: reported as one line on stderr, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        raise CLIError(f"{self.prog.split()[-1]}: {message}")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _add_evaluate(sub):
+    p = sub.add_parser("evaluate", help="waypoint tracking with the PD expert or a trained policy")
+    who = p.add_mutually_exclusive_group()
+    who.add_argument("--controller", choices=["pd", "ilos"], default=None,
+                     help="classical controller (default pd unless --policy is given)")
+    who.add_argument("--policy", metavar="DIR", help="a training run directory (uses its actor)")
+    p.add_argument("--path", action="append", default=[], metavar="NAME",
+                   help="named path (repeatable); 'all' runs every named path")
+    p.add_argument("--waypoints", action="append", default=[], metavar="FILE",
+                   help="user path: CSV (x,y per line) or JSON ([[x,y],...] or {waypoints, psi0})")
+    p.add_argument("--psi0", type=_float, default=None, help="start heading (rad) for --waypoints paths")
+    p.add_argument("--wind-speed", type=_float, action="append", default=None, metavar="V",
+                   help="wind speed in U_des (repeatable, pairs with --wind-dir)")
+    p.add_argument("--wind-dir", type=_float, action="append", default=None, metavar="RAD",
+                   help="direction the wind blows towards (rad, from the x-axis)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG per case")
+    p.set_defaults(handler="maritime_jax.evaluate:cli_evaluate")
+
+
+def _add_bench(sub):
+    p = sub.add_parser("bench", help="throughput benchmarks")
+    bsub = p.add_subparsers(dest="bench_what", required=True, metavar="{sim,train,sweep}", parser_class=_Parser)
+    s = bsub.add_parser("sim", help="ship-steps per second of the vectorised simulator")
+    s.add_argument("--ships", type=_positive_int, default=4096)
+    s.add_argument("--steps", type=_positive_int, default=1000)
+    s.add_argument("--substeps", type=_positive_int, default=None, help="RK4 sub-steps (default: library default)")
+    s.add_argument("--devices", type=_positive_int, default=None,
+                   help="shard ships over this many devices (default: all of jax.devices())")
+    s.add_argument("--repeats", type=_positive_int, default=3)
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(handler="maritime_jax.bench:cli_bench_sim")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="maritime-jax", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                                metavar="{evaluate,train,reproduce,sweep,bench}")
+    _add_evaluate(sub)
+    _add_bench(sub)
+    return parser
+
+
+def _resolve(spec: str):
+    module, func = spec.split(":")
+    return getattr(importlib.import_module(module), func)
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(_resolve(args.handler)(args) or 0)
+    except CLIError as e:
+        print(f"maritime-jax: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("maritime-jax: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""Path-following observation and the classical experts: the authors' LOS-PD and Fossen's ILOS.
+
+The observation (spec ``task.md``) of a ship against a segment ``origin -> goal`` is
+``[e, chi_e, d, r]``: signed cross-track error (L, positive when the ship is left of the segment),
+course-angle error (rad, ground-velocity direction minus the bearing to the goal, wrapped to
+[-pi, pi]), distance to the goal (L) and yaw rate (U_des/L). All functions are elementwise over
+leading batch axes and jittable.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from flax import struct
+
+from maritime_jax.dynamics import MAX_RUDDER
+
+OBS_DIM = 4
+
+
+def wrap_angle(a):
+    """Wrap angles (rad) to [-pi, pi)."""
+    return (a + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
+
+
+def course(state):
+    """Direction of the ground velocity, ``psi + atan2(v, u)`` (rad), from a ``(..., 7)`` state."""
+    return state[..., 5] + jnp.arctan2(state[..., 1], state[..., 0])
+
+
+def observe(state, origin, goal):
+    """Observation ``[e, chi_e, d, r]`` (shape ``(..., 4)``) of ``state`` against ``origin -> goal``.
+
+    ``origin`` and ``goal`` are ``(..., 2)`` earth-frame points in L.
+    """
+    pos = state[..., 3:5]
+    to_goal = goal - pos
+    seg = goal - origin
+    seg_len = jnp.sqrt(jnp.sum(seg * seg, axis=-1))
+    t = seg / jnp.maximum(seg_len, 1e-6)[..., None]
+    e = to_goal[..., 0] * t[..., 1] - to_goal[..., 1] * t[..., 0]
+    bearing = jnp.arctan2(to_goal[..., 1], to_goal[..., 0])
+    chi_e = wrap_angle(course(state) - bearing)
+    d = jnp.sqrt(jnp.sum(to_goal * to_goal, axis=-1))
+    return jnp.stack([e, chi_e, d, state[..., 2]], axis=-1)
+
+
+@struct.dataclass
+class LOSParams:
+    """Gains of the LOS-PD expert (the authors' published settings by default).
+
+    ``kp`` (1), ``kd`` (L/U_des), ``lookahead`` Δ (L), ``sigma`` the ILOS integral gain (1/L),
+    ``dt`` the integrator's step (L/U_des).
+    """
+
+    kp: float = 4.0
+    kd: float = 2.0
+    lookahead: float = 2.0
+    sigma: float = 0.05
+    dt: float = 0.3
+
+
+def los_pd(obs, params: LOSParams = LOSParams()):
+    """The authors' LOS guidance + PD heading control: commanded rudder (rad) from ``obs``.
+
+    ``along = sqrt(d² + e²)``, ``eps = chi_e + atan2(e, Δ) - atan2(e, along)``,
+    ``delta_c = clip(-kp·eps - kd·r, ±35°)``.
+    """
+    e, chi_e, d, r = obs[..., 0], obs[..., 1], obs[..., 2], obs[..., 3]
+    along = jnp.sqrt(d * d + e * e)
+    eps = chi_e + jnp.arctan2(e, params.lookahead) - jnp.arctan2(e, along)
+    return jnp.clip(-params.kp * eps - params.kd * r, -MAX_RUDDER, MAX_RUDDER)
+
+
+def ilos_pd(obs, y_int, params: LOSParams = LOSParams()):
+    """Fossen's integral LOS + PD: returns ``(delta_c, y_int_next)``.
+
+    ``psi_d = pi_p - atan((e + sigma·y_int)/Δ)`` and ``y_int_dot = Δ·e/((e + sigma·y_int)² + Δ²)``
+    (forward Euler over ``params.dt``). The course error to the path direction is recovered from the
+    observation as ``chi_e - atan2(e, a)`` with ``a = sqrt(d² - e²)`` the along-track distance left.
+    """
+    e, chi_e, d, r = obs[..., 0], obs[..., 1], obs[..., 2], obs[..., 3]
+    a = jnp.sqrt(jnp.maximum(d * d - e * e, 0.0))
+    ye = e + params.sigma * y_int
+    eps = wrap_angle(chi_e - jnp.arctan2(e, a) + jnp.arctan(ye / params.lookahead))
+    delta_c = jnp.clip(-params.kp * eps - params.kd * r, -MAX_RUDDER, MAX_RUDDER)
+    y_int = y_int + params.dt * params.lookahead * e / (ye * ye + params.lookahead**2)
+    return delta_c, y_int
+
+
+def rudder_to_action(delta_c):
+    """Rudder command (rad) to the networks' action in [-1, 1]."""
+    return delta_c / MAX_RUDDER
+
+
+def action_to_rudder(action):
+    """Network action in [-1, 1] to the rudder command (rad), clipped to ±35°."""
+    return jnp.clip(action, -1.0, 1.0) * MAX_RUDDER
+
