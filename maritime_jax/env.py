@@ -1,0 +1,130 @@
+"""The paper's training task as a pure, vmappable environment in gymnax style.
+
+One episode: the KCS starts at the origin with ``[1, 0, 0, 0, 0, 0, 0]`` and must reach a destination
+drawn at an integer radius in ``{min_radius, ..., max_radius}`` L and a uniform angle. Action: one
+float in [-1, 1], the commanded rudder as a fraction of 35°. Observation (4): ``[e, chi_e, d, r]``
+(:func:`maritime_jax.guidance.observe` against the line origin -> destination). Reward: +100 on the
+step that reaches the goal (distance <= ``goal_radius``), else 0. Terminated: goal reached, or goal
+passed (the ship is beyond the goal along the line *and* moving away from it). Truncated (not
+terminal: bootstrap through it): ``max_steps`` steps.
+
+``reset(key, params) -> (obs, state)`` and ``step(key, state, action, params) -> (obs, state, reward,
+terminated, truncated, info)`` act on one ship; ``jax.vmap`` them for many. :func:`step_autoreset`
+draws a fresh random destination for every new episode and returns the true final observation in
+``info["final_obs"]`` for the replay buffer.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from maritime_jax import dynamics, guidance
+from maritime_jax.dynamics import KCS, Vessel
+
+
+@struct.dataclass
+class EnvParams:
+    """Task parameters (a pytree: wind, vessel and thresholds vmap like data).
+
+    ``wind_speed`` in U_des, ``wind_dir`` rad (direction blown towards), radii in L.
+    ``substeps`` (static) is the RK4 sub-step count of the simulator.
+    """
+
+    wind_speed: float = 0.0
+    wind_dir: float = 0.0
+    vessel: Vessel = KCS
+    max_steps: int = 160
+    min_radius: int = 8
+    max_radius: int = 27
+    goal_radius: float = 0.5
+    reward_goal: float = 100.0
+    substeps: int = struct.field(pytree_node=False, default=dynamics.DEFAULT_SUBSTEPS)
+
+
+@struct.dataclass
+class EnvState:
+    """One ship's episode: ``ship`` (7,), ``origin`` and ``goal`` (2,) in L, step count ``t``."""
+
+    ship: jax.Array
+    origin: jax.Array
+    goal: jax.Array
+    t: jax.Array
+
+
+OBS_DIM = guidance.OBS_DIM
+ACTION_DIM = 1
+
+
+def goal_from_uniform(u_radius, u_angle, params: EnvParams):
+    """Destination(s) (..., 2) from two U[0, 1) draws: integer radius in [min, max] L, angle in [0, 2pi)."""
+    span = params.max_radius - params.min_radius + 1
+    radius = params.min_radius + jnp.minimum(jnp.floor(u_radius * span), span - 1)
+    angle = 2.0 * jnp.pi * u_angle
+    return radius[..., None] * jnp.stack([jnp.cos(angle), jnp.sin(angle)], axis=-1)
+
+
+def sample_goal(key, params: EnvParams):
+    """Destination (2,) at an integer radius uniform in [min_radius, max_radius], uniform angle."""
+    u = jax.random.uniform(key, (2,))
+    return goal_from_uniform(u[0], u[1], params)
+
+
+def reset(key, params: EnvParams = EnvParams()):
+    """Start a new episode: returns ``(obs (4,), EnvState)``."""
+    return reset_to(sample_goal(key, params))
+
+
+def reset_to(goal):
+    """Start a new episode towards a given destination ``goal`` (2,): ``(obs (4,), EnvState)``."""
+    state = EnvState(ship=dynamics.initial_state(), origin=jnp.zeros(2, jnp.float32), goal=goal,
+                     t=jnp.zeros((), jnp.int32))
+    return observe(state), state
+
+
+def observe(state: EnvState):
+    """Observation (4,) of ``state``."""
+    return guidance.observe(state.ship, state.origin, state.goal)
+
+
+def step(key, state: EnvState, action, params: EnvParams = EnvParams()):
+    """Advance one 0.3 step with rudder command ``action·35°`` (``action`` shape () or (1,)).
+
+    Returns ``(obs, state, reward, terminated, truncated, info)``; ``key`` is unused (the dynamics are
+    deterministic) but kept for the gymnax signature.
+    """
+    del key
+    delta_c = guidance.action_to_rudder(jnp.reshape(action, ()))
+    u, v, r, x, y, psi, delta = (state.ship[i] for i in range(dynamics.STATE_DIM))
+    ship = jnp.stack(dynamics.step_soa(u, v, r, x, y, psi, delta, delta_c, params.wind_speed,
+                                       params.wind_dir, params.vessel, dynamics.DT, params.substeps))
+    state = state.replace(ship=ship, t=state.t + 1)
+    obs = observe(state)
+    to_goal = state.goal - ship[3:5]
+    reached = obs[2] <= params.goal_radius
+    cpsi, spsi = jnp.cos(ship[5]), jnp.sin(ship[5])
+    vel = jnp.stack([ship[0] * cpsi - ship[1] * spsi, ship[0] * spsi + ship[1] * cpsi])
+    beyond = jnp.dot(state.goal - state.origin, to_goal) < 0.0  # angle(goal-origin, goal-pos) > 90°
+    leaving = jnp.dot(to_goal, vel) < 0.0  # angle(goal-pos, ground velocity) > 90°
+    passed = beyond & leaving & ~reached
+    terminated = reached | passed
+    truncated = (state.t >= params.max_steps) & ~terminated
+    reward = jnp.where(reached, params.reward_goal, 0.0).astype(jnp.float32)
+    info = {"reached": reached, "passed": passed}
+    return obs, state, reward, terminated, truncated, info
+
+
+def step_autoreset(key, state: EnvState, action, params: EnvParams = EnvParams()):
+    """:func:`step`, then a fresh episode (new random destination) where the episode ended.
+
+    ``info["final_obs"]`` holds the observation the step actually reached (before any reset).
+    """
+    k_step, k_reset = jax.random.split(key)
+    obs, state, reward, terminated, truncated, info = step(k_step, state, action, params)
+    done = terminated | truncated
+    obs_reset, state_reset = reset(k_reset, params)
+    new_state = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), state_reset, state)
+    new_obs = jnp.where(done, obs_reset, obs)
+    info = dict(info, final_obs=obs)
+    return new_obs, new_state, reward, terminated, truncated, info

@@ -1,0 +1,556 @@
+"""Waypoint-tracking evaluation (spec ``task.md``, "Evaluation: waypoint tracking") as one jitted scan.
+
+Protocol, per case (a path and a wind):
+
+- Start state ``[1, 0, 0, x0, y0, psi0, 0]`` at waypoint 0; the first target is waypoint 1.
+- Each step: observation ``observe(state, wp[i-1], wp[i])`` against the current segment, rudder command
+  from the controller, one dynamics step (``dynamics.step_soa``, Δt = 0.3, default sub-steps). Then the
+  waypoint logic on the new position: while the target ``wp[i]`` is within 0.5 L (*reached*) or has been
+  passed (along-track position beyond the segment's end, without coming within 0.5 L: *missed*),
+  advance ``i``. Positions are checked at the step samples.
+- The run ends when the last waypoint is reached or passed (*completed*) or at the time limit
+  ``ceil(2 · path length / Δt)`` steps.
+- ``d_RMSE = sqrt(mean of e²)`` (L) over the steps taken, ``e`` being the cross-track error of the
+  observation each step's action was computed from (so the start state counts, the final one does not).
+- Waypoints reached fraction = reached / (K - 1): the waypoints after the first.
+
+Batching: waypoints are padded to a common K (repeating the last one; an index never reaches the
+padding before the case is done) with the true count carried, and time to the longest limit with a
+mask, so every path × wind case (and, vmapping over controller parameters, every policy) runs in one
+jitted, vmapped call.
+
+Controllers are ``controller(params, obs (4,), carry f32 scalar) -> (delta_c rad, carry)``; the carry
+starts at 0 and persists over the whole run (the ILOS integral is *not* reset at a waypoint switch,
+as in Fossen's MSS ``ILOSpsi``). PD and learned policies ignore it.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import re
+import time
+from typing import Any, Callable, NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from maritime_jax import dynamics, guidance
+from maritime_jax.paths import Path, get_path
+
+ACCEPT_RADIUS = 0.5
+"""A waypoint is reached within this distance (L)."""
+DT = dynamics.DT
+MAX_WIND = dynamics.ENVELOPE["wind_speed"][1]
+
+TABLE3_WIND_CASES: tuple[tuple[str, tuple[float, float]], ...] = (
+    ("straight", (3.0, -math.pi / 2)),
+    ("eight-bottom-first", (6.0, math.pi / 4)),
+    ("ellipse-port", (6.0, 0.0)),
+    ("cardioid-starboard", (3.0, 0.0)),
+    ("sine", (3.0, -math.pi / 4)),
+    ("astroid-starboard", (3.0, 0.0)),
+)
+"""The paper's wind cases (Table 3): (path, (V_w, β_w))."""
+
+ControllerFn = Callable[[Any, jax.Array, jax.Array], tuple[jax.Array, jax.Array]]
+
+
+# ----------------------------------------------------------------------------- controllers
+
+
+class Controller(NamedTuple):
+    """A controller function and its parameters: ``run_cases(*controller, cases)``."""
+
+    apply: ControllerFn
+    params: Any
+
+
+def pd_apply(params: guidance.LOSParams, obs, carry):
+    """The authors' LOS-PD expert as a controller; the carry is passed through unchanged."""
+    return guidance.los_pd(obs, params), carry
+
+
+def ilos_apply(params: guidance.LOSParams, obs, carry):
+    """Fossen's ILOS + PD as a controller; the carry is the integral state ``y_int`` (L·time)."""
+    return guidance.ilos_pd(obs, carry, params)
+
+
+def pd_controller(los_params: guidance.LOSParams | None = None) -> Controller:
+    """LOS-PD with ``los_params`` (default: the authors' K_p 4, K_d 2, Δ 2 L)."""
+    return Controller(pd_apply, guidance.LOSParams() if los_params is None else los_params)
+
+
+def ilos_controller(los_params: guidance.LOSParams | None = None) -> Controller:
+    """Integral LOS + PD with ``los_params`` (σ = ``los_params.sigma``); integral kept across switches."""
+    return Controller(ilos_apply, guidance.LOSParams() if los_params is None else los_params)
+
+
+def rl_controller(actor_apply: Callable) -> ControllerFn:
+    """Controller function for a trained actor ``actor_apply(actor_params, obs (4,)) -> action in [-1, 1]``.
+
+    ``delta_c = action · 35°`` (:func:`guidance.action_to_rudder`). Use as
+    ``run_cases(rl_controller(actor_apply), actor_params, cases)``. Cached per (hashable)
+    ``actor_apply``, so repeated calls reuse the compiled rollout.
+    """
+    try:
+        return _rl_controller_cached(actor_apply)
+    except TypeError:  # unhashable callable: works, but every call compiles afresh
+        return _make_rl_controller(actor_apply)
+
+
+def _make_rl_controller(actor_apply: Callable) -> ControllerFn:
+    def apply(actor_params, obs, carry):
+        action = jnp.reshape(actor_apply(actor_params, obs), ())
+        return guidance.action_to_rudder(action), carry
+
+    return apply
+
+
+_rl_controller_cached = functools.lru_cache(maxsize=64)(_make_rl_controller)
+
+
+# ----------------------------------------------------------------------------- cases
+
+
+@struct.dataclass
+class Cases:
+    """A batch of C evaluation cases, padded to K waypoints and ``t_max`` steps.
+
+    ``waypoints`` (C, K, 2) L, ``num_waypoints`` (C,) int32, ``psi0`` (C,) rad, ``time_limit`` (C,)
+    int32 steps, ``path_length`` (C,) L, ``wind_speed`` (C,) U_des, ``wind_dir`` (C,) rad (towards).
+    ``names`` and ``t_max`` are static metadata.
+    """
+
+    waypoints: jax.Array
+    num_waypoints: jax.Array
+    psi0: jax.Array
+    time_limit: jax.Array
+    path_length: jax.Array
+    wind_speed: jax.Array
+    wind_dir: jax.Array
+    names: tuple = struct.field(pytree_node=False, default=())
+    t_max: int = struct.field(pytree_node=False, default=0)
+
+    @property
+    def num_cases(self) -> int:
+        return int(self.num_waypoints.shape[0])
+
+
+def time_limit(length: float, dt: float = DT) -> int:
+    """``ceil(2 · length / dt)`` steps."""
+    return int(math.ceil(2.0 * float(length) / dt - 1e-9))
+
+
+def check_wind(wind_speed, wind_dir) -> tuple[float, float]:
+    """Validated ``(V_w, β_w)`` floats; outside ``[0, 10]`` U_des or non-finite raises ``ValueError``."""
+    try:
+        vw, bw = float(wind_speed), float(wind_dir)
+    except (TypeError, ValueError):
+        raise ValueError(f"wind must be two numbers (speed, direction), got ({wind_speed!r}, {wind_dir!r})") from None
+    if not (math.isfinite(vw) and math.isfinite(bw)):
+        raise ValueError(f"wind must be finite, got speed {vw} and direction {bw}")
+    if not 0.0 <= vw <= MAX_WIND:
+        raise ValueError(f"wind speed {vw:g} is outside the dynamics envelope [0, {MAX_WIND:g}] U_des")
+    return vw, bw
+
+
+def make_cases(
+    paths: Sequence[Path | str],
+    winds: Sequence[tuple[float, float]] = ((0.0, 0.0),),
+    *,
+    product: bool = True,
+    pad_waypoints: int | None = None,
+    pad_steps: int | None = None,
+) -> Cases:
+    """Cases for every path × every ``(V_w, β_w)`` wind (path-major), or zipped with ``product=False``.
+
+    Paths may be :class:`Path` objects or names. ``pad_waypoints`` / ``pad_steps`` pad further than
+    the batch needs (results do not depend on padding). Bad winds raise ``ValueError``.
+    """
+    paths = [get_path(p) if isinstance(p, str) else p for p in paths]
+    winds = [check_wind(*w) for w in winds]
+    if not paths or not winds:
+        raise ValueError("make_cases needs at least one path and one wind")
+    if product:
+        pairs = [(p, w) for p in paths for w in winds]
+    else:
+        if len(paths) != len(winds):
+            raise ValueError(f"product=False needs as many winds as paths, got {len(paths)} and {len(winds)}")
+        pairs = list(zip(paths, winds))
+    K = max(p.num_waypoints for p, _ in pairs)
+    if pad_waypoints is not None:
+        if pad_waypoints < K:
+            raise ValueError(f"pad_waypoints={pad_waypoints} is below the longest path ({K} waypoints)")
+        K = int(pad_waypoints)
+    limits = [time_limit(p.length) for p, _ in pairs]
+    t_max = max(limits)
+    if pad_steps is not None:
+        if pad_steps < t_max:
+            raise ValueError(f"pad_steps={pad_steps} is below the longest time limit ({t_max} steps)")
+        t_max = int(pad_steps)
+    wps = np.empty((len(pairs), K, 2), np.float32)
+    for c, (p, _) in enumerate(pairs):
+        n = p.num_waypoints
+        wps[c, :n] = p.waypoints
+        wps[c, n:] = p.waypoints[-1]
+    return Cases(
+        waypoints=jnp.asarray(wps),
+        num_waypoints=jnp.asarray([p.num_waypoints for p, _ in pairs], jnp.int32),
+        psi0=jnp.asarray([p.psi0 for p, _ in pairs], jnp.float32),
+        time_limit=jnp.asarray(limits, jnp.int32),
+        path_length=jnp.asarray([p.length for p, _ in pairs], jnp.float32),
+        wind_speed=jnp.asarray([w[0] for _, w in pairs], jnp.float32),
+        wind_dir=jnp.asarray([w[1] for _, w in pairs], jnp.float32),
+        names=tuple(p.name for p, _ in pairs),
+        t_max=int(t_max),
+    )
+
+
+def paper_cases() -> Cases:
+    """Every named path in calm water followed by the six Table 3 wind cases (16 cases)."""
+    from maritime_jax.paths import PATH_NAMES
+
+    pairs = [(n, (0.0, 0.0)) for n in PATH_NAMES] + list(TABLE3_WIND_CASES)
+    return make_cases([p for p, _ in pairs], [w for _, w in pairs], product=False)
+
+
+# ----------------------------------------------------------------------------- rollout
+
+
+@struct.dataclass
+class Track:
+    """Per-step record of one case (leading case axis C when batched; T = ``cases.t_max``).
+
+    ``position`` (T+1, 2) L and ``psi`` (T+1,) rad include the start; ``delta`` (T+1,) actual rudder
+    (rad); ``delta_c`` (T,) commanded rudder; ``e`` (T,) cross-track error (L) of each action's
+    observation; ``target`` (T,) int32 target waypoint index; ``active`` (T,) bool, the step was taken.
+    Entries after the last active step repeat the final state.
+    """
+
+    position: jax.Array
+    psi: jax.Array
+    delta: jax.Array
+    delta_c: jax.Array
+    e: jax.Array
+    target: jax.Array
+    active: jax.Array
+
+
+@struct.dataclass
+class Results:
+    """Metrics per case (shape (C,)) and the :class:`Track`.
+
+    ``d_rmse`` (L), ``waypoints_reached`` int32 (within 0.5 L, out of K-1), ``waypoints_missed``
+    int32 (passed without reaching), ``completed`` bool, ``steps`` int32 (until completion or the
+    limit), ``max_abs_e`` (L), ``final_state`` (C, 7).
+    """
+
+    d_rmse: jax.Array
+    waypoints_reached: jax.Array
+    waypoints_missed: jax.Array
+    completed: jax.Array
+    steps: jax.Array
+    max_abs_e: jax.Array
+    final_state: jax.Array
+    track: Track
+
+
+def _advance(pos, i, reached, missed, wp, n):
+    """Skip every target ``wp[i]`` already reached (≤ 0.5 L) or passed; returns (i, reached, missed)."""
+    K = wp.shape[0]
+
+    def status(i):
+        a = wp[jnp.clip(i - 1, 0, K - 1)]
+        b = wp[jnp.clip(i, 0, K - 1)]
+        to_b = b - pos
+        dist2 = jnp.sum(to_b * to_b)
+        hit = dist2 <= ACCEPT_RADIUS**2
+        passed = jnp.dot(to_b, b - a) < 0.0  # along-track position beyond the segment's end
+        return hit, passed
+
+    def cond(c):
+        i, _, _ = c
+        hit, passed = status(i)
+        return (i < n) & (hit | passed)
+
+    def body(c):
+        i, reached, missed = c
+        hit, _ = status(i)
+        return i + 1, reached + hit.astype(jnp.int32), missed + (~hit).astype(jnp.int32)
+
+    return jax.lax.while_loop(cond, body, (i, reached, missed))
+
+
+def _rollout(controller: ControllerFn, params, wp, n, psi0, limit, wind_speed, wind_dir, t_max: int):
+    """One case (unbatched): see the module docstring for the protocol."""
+    K = wp.shape[0]
+    f32 = jnp.float32
+    x0, y0 = wp[0, 0], wp[0, 1]
+    one, zero = jnp.ones((), f32), jnp.zeros((), f32)
+    s0 = (one, zero, zero, x0.astype(f32), y0.astype(f32), psi0.astype(f32), zero)
+    i0, reached0, missed0 = _advance(jnp.stack([s0[3], s0[4]]), jnp.int32(1), jnp.int32(0), jnp.int32(0), wp, n)
+    init = (s0, i0, reached0, missed0, zero, zero, zero, jnp.int32(0))
+
+    def body(carry, t):
+        s, i, reached, missed, c, sum_e2, max_e, steps = carry
+        active = (i < n) & (t < limit)
+        state = jnp.stack(s)
+        obs = guidance.observe(state, wp[jnp.clip(i - 1, 0, K - 1)], wp[jnp.clip(i, 0, K - 1)])
+        delta_c, c_new = controller(params, obs, c)
+        delta_c = jnp.asarray(delta_c, f32).reshape(())
+        s_new = dynamics.step_soa(*s, delta_c, wind_speed, wind_dir)
+        s_new = tuple(jnp.asarray(a, f32) for a in s_new)
+        i_new, reached_new, missed_new = _advance(jnp.stack([s_new[3], s_new[4]]), i, reached, missed, wp, n)
+        e = obs[0]
+        sel = lambda new, old: jnp.where(active, new, old)  # noqa: E731
+        out_carry = (
+            tuple(sel(a, b) for a, b in zip(s_new, s)),
+            sel(i_new, i), sel(reached_new, reached), sel(missed_new, missed),
+            sel(jnp.asarray(c_new, f32).reshape(()), c),
+            sum_e2 + jnp.where(active, e * e, 0.0),
+            jnp.where(active, jnp.maximum(max_e, jnp.abs(e)), max_e),
+            steps + active.astype(jnp.int32),
+        )
+        s_out = out_carry[0]
+        rec = (s_out[3], s_out[4], s_out[5], s_out[6], jnp.where(active, delta_c, 0.0),
+               jnp.where(active, e, 0.0), i, active)
+        return out_carry, rec
+
+    carry, rec = jax.lax.scan(body, init, jnp.arange(t_max, dtype=jnp.int32))
+    s, i, reached, missed, _, sum_e2, max_e, steps = carry
+    x, y, psi, delta, delta_c, e, target, active = rec
+    track = Track(
+        position=jnp.concatenate([jnp.stack([s0[3], s0[4]])[None], jnp.stack([x, y], axis=-1)], axis=0),
+        psi=jnp.concatenate([s0[5][None], psi]),
+        delta=jnp.concatenate([s0[6][None], delta]),
+        delta_c=delta_c, e=e, target=target, active=active,
+    )
+    return Results(
+        d_rmse=jnp.sqrt(sum_e2 / jnp.maximum(steps, 1).astype(f32)),
+        waypoints_reached=reached,
+        waypoints_missed=missed,
+        completed=i >= n,
+        steps=steps,
+        max_abs_e=max_e,
+        final_state=jnp.stack(s),
+        track=track,
+    )
+
+
+def _run(controller: ControllerFn, params, cases: Cases) -> Results:
+    per_case = functools.partial(_rollout, controller, params, t_max=cases.t_max)
+    return jax.vmap(per_case)(cases.waypoints, cases.num_waypoints, cases.psi0, cases.time_limit,
+                              cases.wind_speed, cases.wind_dir)
+
+
+_run_jit = jax.jit(_run, static_argnums=0)
+
+
+def _strip(cases: Cases) -> Cases:
+    return cases.replace(names=())  # names do not affect the computation: keep them out of the cache key
+
+
+def run_cases(controller: ControllerFn, params, cases: Cases) -> Results:
+    """Run every case of ``cases`` with ``controller(params, obs, carry)``: one jitted, vmapped call.
+
+    ``controller`` is static (hashable; reuse the same function object to reuse the compilation).
+    Returns :class:`Results` with a leading case axis C.
+    """
+    return _run_jit(controller, params, _strip(cases))
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _run_policies_jit(controller, params_batch, cases):
+    return jax.vmap(lambda p: _run(controller, p, cases))(params_batch)
+
+
+def run_policies(controller: ControllerFn, params_batch, cases: Cases) -> Results:
+    """Like :func:`run_cases` for a batch of P parameter sets (leading axis P on every leaf).
+
+    Returns :class:`Results` with leading axes (P, C).
+    """
+    return _run_policies_jit(controller, params_batch, _strip(cases))
+
+
+# ----------------------------------------------------------------------------- records
+
+
+def results_to_records(cases: Cases, results: Results) -> list[dict]:
+    """One JSON-ready dict per case: path, wind_speed, wind_dir, d_rmse, waypoints_reached_fraction,
+    completed, steps, waypoints_reached, waypoints_missed, waypoints_total, time_limit, path_length,
+    max_abs_e."""
+    r = jax.tree_util.tree_map(np.asarray, results)
+    n = np.asarray(cases.num_waypoints)
+    f32 = lambda a: float(f"{float(a):.7g}")  # noqa: E731  (float32 inputs, without spurious digits)
+    out = []
+    for c in range(cases.num_cases):
+        total = int(n[c]) - 1
+        out.append({
+            "path": cases.names[c] if c < len(cases.names) else f"case{c}",
+            "wind_speed": f32(np.asarray(cases.wind_speed)[c]),
+            "wind_dir": f32(np.asarray(cases.wind_dir)[c]),
+            "d_rmse": float(r.d_rmse[c]),
+            "waypoints_reached_fraction": float(r.waypoints_reached[c]) / max(total, 1),
+            "completed": bool(r.completed[c]),
+            "steps": int(r.steps[c]),
+            "waypoints_reached": int(r.waypoints_reached[c]),
+            "waypoints_missed": int(r.waypoints_missed[c]),
+            "waypoints_total": total,
+            "time_limit": int(np.asarray(cases.time_limit)[c]),
+            "path_length": f32(np.asarray(cases.path_length)[c]),
+            "max_abs_e": float(r.max_abs_e[c]),
+        })
+    return out
+
+
+def case_track(cases: Cases, results: Results, c: int) -> dict:
+    """NumPy track of case ``c`` trimmed to the steps taken: position (S+1, 2), psi, delta (S+1,)."""
+    steps = int(np.asarray(results.steps)[c])
+    tr = results.track
+    return {
+        "position": np.asarray(tr.position[c, : steps + 1]),
+        "psi": np.asarray(tr.psi[c, : steps + 1]),
+        "delta": np.asarray(tr.delta[c, : steps + 1]),
+        "delta_c": np.asarray(tr.delta_c[c, :steps]),
+        "e": np.asarray(tr.e[c, :steps]),
+        "waypoints": np.asarray(cases.waypoints[c, : int(np.asarray(cases.num_waypoints)[c])]),
+    }
+
+
+def format_table(records: list[dict]) -> str:
+    """Fixed-width text table of evaluation records."""
+    head = f"{'path':<22} {'V_w':>5} {'beta_w':>7} {'d_RMSE':>8} {'reached':>9} {'done':>5} {'steps':>6} {'limit':>6}"
+    lines = [head, "-" * len(head)]
+    for r in records:
+        frac = f"{r['waypoints_reached']}/{r['waypoints_total']}"
+        lines.append(f"{r['path']:<22} {r['wind_speed']:>5.2f} {r['wind_dir']:>7.3f} {r['d_rmse']:>8.4f} "
+                     f"{frac:>9} {'yes' if r['completed'] else 'no':>5} {r['steps']:>6} {r['time_limit']:>6}")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def _plot_name(record: dict, used: set) -> str:
+    base = re.sub(r"[^A-Za-z0-9._-]+", "_", record["path"]) or "case"
+    if record["wind_speed"] > 0:
+        base += f"_Vw{record['wind_speed']:g}_bw{record['wind_dir']:+.3f}"
+    name, k = base, 2
+    while name in used:
+        name, k = f"{base}-{k}", k + 1
+    used.add(name)
+    return name + ".png"
+
+
+def cli_evaluate(args) -> int:
+    """Handler of ``maritime-jax evaluate`` (parser in :mod:`maritime_jax.cli`)."""
+    from maritime_jax.cli import CLIError
+    from maritime_jax.paths import PATH_NAMES, load_waypoints
+
+    # Paths.
+    names: list[str] = []
+    for name in args.path:
+        for n in (PATH_NAMES if name == "all" else [name]):
+            if n not in PATH_NAMES:
+                raise CLIError(f"unknown path {n!r}; valid paths: all, {', '.join(PATH_NAMES)}")
+            if n not in names:
+                names.append(n)
+    if not names and not args.waypoints:
+        raise CLIError("give at least one --path NAME (or --path all) or --waypoints FILE")
+    if args.psi0 is not None and not args.waypoints:
+        raise CLIError("--psi0 applies only to --waypoints paths")
+    paths = [get_path(n) for n in names]
+    for f in args.waypoints:
+        try:
+            paths.append(load_waypoints(f, psi0=args.psi0))
+        except ValueError as e:
+            raise CLIError(str(e)) from None
+
+    # Winds.
+    speeds, dirs = args.wind_speed, args.wind_dir
+    if speeds is None and dirs is None:
+        winds = [(0.0, 0.0)]
+    else:
+        speeds, dirs = speeds or [], dirs or []
+        if len(speeds) != len(dirs):
+            raise CLIError(f"--wind-speed and --wind-dir must pair up: got {len(speeds)} speed(s) "
+                           f"and {len(dirs)} direction(s)")
+        winds = list(zip(speeds, dirs))
+    try:
+        winds = [check_wind(*w) for w in winds]
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+    # Controller.
+    if args.policy is not None:
+        from maritime_jax.experiment import load_policy
+
+        try:
+            actor_apply, actor_params = load_policy(args.policy)
+        except (OSError, ValueError, KeyError) as e:
+            raise CLIError(f"--policy {args.policy}: {e}") from None
+        controller, params, label = rl_controller(actor_apply), actor_params, f"policy {args.policy}"
+    else:
+        kind = args.controller or "pd"
+        controller, params = (ilos_controller() if kind == "ilos" else pd_controller())
+        label = "ILOS-PD" if kind == "ilos" else "LOS-PD"
+
+    try:
+        os.makedirs(args.out, exist_ok=True)
+    except OSError as e:
+        raise CLIError(f"cannot create --out {args.out}: {e.strerror or e}") from None
+
+    cases = make_cases(paths, winds)
+    t0 = time.perf_counter()
+    results = jax.block_until_ready(run_cases(controller, params, cases))
+    elapsed = time.perf_counter() - t0
+    records = results_to_records(cases, results)
+
+    if not args.no_plots:
+        from maritime_jax import plots
+
+        used: set = set()
+        for c, rec in enumerate(records):
+            fname = _plot_name(rec, used)
+            tr = case_track(cases, results, c)
+            plots.save_track_plot(
+                os.path.join(args.out, fname), tr["waypoints"], tr["position"], tr["psi"],
+                d_rmse=rec["d_rmse"], wind_speed=rec["wind_speed"], wind_dir=rec["wind_dir"],
+                title=f"{rec['path']} ({label})",
+            )
+            rec["plot"] = fname
+    for rec in records:
+        rec["controller"] = label
+    with open(os.path.join(args.out, "metrics.json"), "w", encoding="utf-8") as fh:
+        json.dump(records, fh, indent=2)
+    print(f"{label}: {len(records)} case(s) in {elapsed:.2f} s (incl. compile)")
+    print(format_table(records))
+    print(f"wrote {os.path.join(args.out, 'metrics.json')}")
+    return 0
+
+
+def main() -> None:
+    """``python -m maritime_jax.evaluate``: PD and ILOS on :func:`paper_cases`, compile and run timed."""
+    cases = _strip(paper_cases())
+    names = paper_cases().names
+    for label, (fn, params) in (("LOS-PD", pd_controller()), ("ILOS-PD", ilos_controller())):
+        t0 = time.perf_counter()
+        compiled = _run_jit.lower(fn, params, cases).compile()
+        t1 = time.perf_counter()
+        res = jax.block_until_ready(compiled(params, cases))
+        t2 = time.perf_counter()
+        res = jax.block_until_ready(compiled(params, cases))
+        t3 = time.perf_counter()
+        print(f"{label}: {cases.num_cases} cases x {cases.t_max} steps; trace+compile {t1 - t0:.2f} s, "
+              f"first run {t2 - t1:.3f} s, second run {t3 - t2:.3f} s")
+        print(format_table(results_to_records(cases.replace(names=names), res)))
+        print()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,214 @@
+"""The whole training run as one pure, jittable, vmappable function (PureJaxRL style).
+
+``make_train(config) -> (init, run_blocks, train)``:
+
+- ``init(key, hp) -> TrainState``: networks, optimisers, empty replay buffer, ``num_envs`` ships.
+- ``run_blocks(ts, hp, max_blocks) -> TrainState``: advance by at most ``max_blocks`` blocks (stops
+  early when every episode is done). The Python driver calls this in chunks to show progress and
+  write metrics / checkpoints; chunking never changes the result.
+- ``train(key, hp) -> TrainState``: ``init`` then blocks until all ``config.episodes`` are done.
+
+One *block* is ``BLOCK_STEPS`` vector steps of all ships (behaviour action, simulator step,
+auto-reset, buffer insert, per-episode bookkeeping) followed by the gradient updates those steps
+earned: one per ``update_every`` environment steps counted over all ships (so the update-to-data ratio
+is the paper's for any ship count), plus one per finished episode (the authors' extra update; ours runs
+at the end of the block the episode ended in, at most ``BLOCK_STEPS - 1`` steps later). Updates start
+once the buffer holds a batch.
+
+Behaviour: every episode gets an id in start order. Ids ``< 0`` are the ``random_episodes`` warm-up
+(uniform random rudder, not counted in ``episodes``); ids ``< pd_episodes`` are flown by the expert;
+later ids by the actor plus Gaussian noise whose std decays linearly with the episode id; ids
+``>= episodes`` are idle (their steps are neither stored nor counted) until the run ends.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from maritime_jax import buffer, ddpg, env, guidance
+from maritime_jax.config import HyperParams, TrainConfig
+from maritime_jax.dynamics import MAX_RUDDER
+
+BLOCK_STEPS = 10
+
+LOG_FIELDS = ("return", "success", "length", "critic_loss", "actor_loss", "expert", "env_steps", "done")
+
+
+@struct.dataclass
+class Ships:
+    """Per-ship episode bookkeeping, arrays of shape (num_envs,)."""
+
+    env_state: env.EnvState
+    obs: jax.Array  # (N, 4)
+    episode: jax.Array  # int32 episode id
+    ret: jax.Array
+    length: jax.Array
+    y_int: jax.Array  # ILOS integrator
+    loss_sum0: jax.Array  # (N, 2) loss sums at episode start
+    updates0: jax.Array  # update count at episode start
+
+
+@struct.dataclass
+class TrainState:
+    """Everything a run needs to continue bit-for-bit: the checkpoint is exactly this pytree."""
+
+    agent: ddpg.DDPGState
+    buffer: buffer.BufferState
+    ships: Ships
+    key: jax.Array
+    next_episode: jax.Array  # next id to hand out
+    completed: jax.Array  # training episodes finished
+    env_steps: jax.Array  # stored transitions of training episodes
+    credit: jax.Array  # env steps not yet converted into updates
+    pending_extra: jax.Array  # episode-end updates earned in the current block
+    loss_sum: jax.Array  # (2,) running sums of critic / actor loss
+    log: jax.Array  # (episodes, len(LOG_FIELDS)) per-episode metrics, row = episode id
+
+
+def env_params(config: TrainConfig, hp: HyperParams) -> env.EnvParams:
+    return env.EnvParams(wind_speed=hp.wind_speed, wind_dir=hp.wind_dir, max_steps=config.max_steps,
+                         substeps=config.substeps)
+
+
+def make_train(config: TrainConfig):
+    """Build ``(init, run_blocks, train)`` for ``config``'s static shape (see module docstring)."""
+    nets = ddpg.make_networks(config)
+    n = config.num_envs
+    E = config.episodes
+    los_params = lambda hp: guidance.LOSParams(kp=hp.kp, kd=hp.kd, lookahead=hp.lookahead,  # noqa: E731
+                                               sigma=hp.ilos_sigma)
+
+    def init(key, hp: HyperParams) -> TrainState:
+        k_agent, k_env, k_run = jax.random.split(key, 3)
+        params = env_params(config, hp)
+        obs, env_state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_env, n), params)
+        first_id = -config.random_episodes
+        ships = Ships(env_state=env_state, obs=obs,
+                      episode=first_id + jnp.arange(n, dtype=jnp.int32),
+                      ret=jnp.zeros(n), length=jnp.zeros(n, jnp.int32), y_int=jnp.zeros(n),
+                      loss_sum0=jnp.zeros((n, 2)), updates0=jnp.zeros(n, jnp.int32))
+        log = jnp.zeros((E, len(LOG_FIELDS)), jnp.float32)
+        return TrainState(
+            agent=ddpg.init(k_agent, config, hp, nets),
+            buffer=buffer.init(config.buffer_size, ddpg.ROW_WIDTH),
+            ships=ships, key=k_run,
+            next_episode=jnp.asarray(first_id + n, jnp.int32), completed=jnp.zeros((), jnp.int32),
+            env_steps=jnp.zeros((), jnp.int32), credit=jnp.zeros((), jnp.int32),
+            pending_extra=jnp.zeros((), jnp.int32), loss_sum=jnp.zeros(2), log=log)
+
+    def behaviour(ts: TrainState, hp: HyperParams, noise, rand):
+        """Actions (N, 1) in [-1, 1] of every ship, and the new ILOS integrator states."""
+        s = ts.ships
+        ep = s.episode
+        if config.expert == "los":
+            expert_rudder, y_int = guidance.los_pd(s.obs, los_params(hp)), s.y_int
+        else:
+            expert_rudder, y_int = guidance.ilos_pd(s.obs, s.y_int, los_params(hp))
+        a_expert = guidance.rudder_to_action(expert_rudder)[:, None]
+        frac = 1.0 - (ep - hp.pd_episodes).astype(jnp.float32) / hp.noise_episodes.astype(jnp.float32)
+        std = (hp.noise_std / MAX_RUDDER) * jnp.clip(frac, 0.0, 1.0)
+        a_actor = nets.actor(ts.agent.actor, s.obs)
+        a_rl = jnp.clip(a_actor + std[:, None] * noise, -1.0, 1.0)
+        action = jnp.where((ep < 0)[:, None], rand, jnp.where((ep < hp.pd_episodes)[:, None], a_expert, a_rl))
+        return action, y_int
+
+    def vector_step(ts: TrainState, hp: HyperParams, draws) -> TrainState:
+        """All ships one step; ``draws`` are this step's pre-drawn random numbers (one batch a block)."""
+        params = env_params(config, hp)
+        s = ts.ships
+        action, y_int = behaviour(ts, hp, draws["noise"], draws["rand"])
+        obs2, env_state, reward, term, trunc, info = jax.vmap(env.step, in_axes=(None, 0, 0, None))(
+            None, s.env_state, action, params)
+        done = term | trunc
+        obs_reset, state_reset = jax.vmap(env.reset_to)(draws["goal"])
+        env_state = jax.tree_util.tree_map(
+            lambda a, b: jnp.where(done.reshape(done.shape + (1,) * (a.ndim - 1)), a, b), state_reset, env_state)
+        active = s.episode < E  # warm-up (< 0) and training episodes are stored; idle ids are not
+        rows = ddpg.pack(s.obs, action, reward, term, obs2)
+        buf = buffer.insert(ts.buffer, rows, active)
+
+        training = active & (s.episode >= 0)
+        ret = s.ret + reward
+        length = s.length + 1
+        n_steps = jnp.sum(training.astype(jnp.int32))
+        env_steps = ts.env_steps + n_steps
+
+        # Log finished training episodes at their id: one row of LOG_FIELDS per episode.
+        fin = done & training
+        upd = ts.agent.updates
+        dn = jnp.maximum(upd - s.updates0, 1).astype(jnp.float32)[:, None]
+        mean_loss = jnp.where((upd > s.updates0)[:, None], (ts.loss_sum[None, :] - s.loss_sum0) / dn, jnp.nan)
+        values = jnp.stack([
+            ret, info["reached"].astype(jnp.float32), length.astype(jnp.float32), mean_loss[:, 0],
+            mean_loss[:, 1], (s.episode < hp.pd_episodes).astype(jnp.float32),
+            jnp.broadcast_to(env_steps, (n,)).astype(jnp.float32), jnp.ones(n)], axis=-1)
+        log = ts.log.at[jnp.where(fin, s.episode, E)].set(values, mode="drop")
+        n_fin = jnp.sum(fin.astype(jnp.int32))
+
+        # New episode ids, in ship order, for every ship whose episode ended.
+        new_ids = ts.next_episode + jnp.cumsum(done.astype(jnp.int32)) - 1
+        ships = Ships(
+            env_state=env_state, obs=jnp.where(done[:, None], obs_reset, obs2),
+            episode=jnp.where(done, new_ids, s.episode),
+            ret=jnp.where(done, 0.0, ret), length=jnp.where(done, 0, length),
+            y_int=jnp.where(done, 0.0, y_int),
+            loss_sum0=jnp.where(done[:, None], ts.loss_sum[None, :], s.loss_sum0),
+            updates0=jnp.where(done, upd, s.updates0))
+        extra = n_fin if config.episode_end_update else jnp.zeros((), jnp.int32)
+        return ts.replace(buffer=buf, ships=ships,
+                          next_episode=ts.next_episode + jnp.sum(done.astype(jnp.int32)),
+                          completed=ts.completed + n_fin, env_steps=env_steps,
+                          credit=ts.credit + n_steps, pending_extra=ts.pending_extra + extra, log=log)
+
+    def draw_block(key, params: env.EnvParams):
+        """Random numbers for BLOCK_STEPS vector steps: noise, random actions, reset destinations.
+
+        Two bulk draws per block instead of several small ones per step: fewer, larger kernels.
+        """
+        k_n, k_u = jax.random.split(key)
+        u = jax.random.uniform(k_u, (BLOCK_STEPS, n, 3))
+        return {"noise": jax.random.normal(k_n, (BLOCK_STEPS, n, 1)),
+                "rand": 2.0 * u[..., 0:1] - 1.0,
+                "goal": env.goal_from_uniform(u[..., 1], u[..., 2], params)}
+
+    def gradient_update(ts: TrainState, hp: HyperParams) -> TrainState:
+        key, k_s = jax.random.split(ts.key)
+        rows = buffer.sample(ts.buffer, k_s, config.batch_size)
+        agent, losses = ddpg.update(ts.agent, rows, config, hp, nets)
+        return ts.replace(agent=agent, key=key, loss_sum=ts.loss_sum + jnp.stack(losses))
+
+    def block(ts: TrainState, hp: HyperParams) -> TrainState:
+        key, k_draw = jax.random.split(ts.key)
+        draws = draw_block(k_draw, env_params(config, hp))
+        ts, _ = jax.lax.scan(lambda t, d: (vector_step(t, hp, d), None), ts.replace(key=key), draws)
+        n_reg = ts.credit // hp.update_every
+        n_upd = n_reg + ts.pending_extra
+        ts = ts.replace(credit=ts.credit - n_reg * hp.update_every, pending_extra=jnp.zeros((), jnp.int32))
+        can = ts.buffer.size >= config.batch_size
+
+        def body(carry):
+            i, t = carry
+            return i + 1, gradient_update(t, hp)
+
+        _, ts = jax.lax.while_loop(lambda c: (c[0] < n_upd) & can, body, (jnp.zeros((), jnp.int32), ts))
+        return ts
+
+    def finished(ts: TrainState):
+        return ts.completed >= E
+
+    def run_blocks(ts: TrainState, hp: HyperParams, max_blocks) -> TrainState:
+        def cond(c):
+            return (c[0] < max_blocks) & ~finished(c[1])
+
+        def body(c):
+            return c[0] + 1, block(c[1], hp)
+
+        return jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), ts))[1]
+
+    def train(key, hp: HyperParams) -> TrainState:
+        ts = init(key, hp)
+        return jax.lax.while_loop(lambda t: ~finished(t), lambda t: block(t, hp), ts)
+
+    return init, run_blocks, train
