@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 
@@ -18,7 +19,8 @@ class CLIError(ValueError):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, no usage dump
-        raise CLIError(f"{self.prog.split()[-1]}: {message}")
+        sub = self.prog.split()[1:]
+        raise CLIError(f"{' '.join(sub)}: {message}" if sub else message)
 
 
 def _positive_int(text: str) -> int:
@@ -75,11 +77,86 @@ def _add_bench(sub):
     s.set_defaults(handler="maritime_jax.bench:cli_bench_sim")
 
 
+def _add_config_flags(p, skip=()):
+    """One ``--field-name VALUE`` flag per :class:`~maritime_jax.config.TrainConfig` field."""
+    from maritime_jax.config import FIELDS
+
+    g = p.add_argument_group("training config (defaults: the paper's Table 1)")
+    for name, f in FIELDS.items():
+        if name in skip:
+            continue
+        d = f.default
+        shown = ",".join(map(str, d)) if isinstance(d, tuple) else d
+        g.add_argument("--" + name.replace("_", "-"), dest="cfg_" + name, default=None, metavar="V",
+                       help=f"(default {shown})")
+
+
+def config_from_args(args):
+    """The TrainConfig given by the ``--field`` flags (CLIError naming a bad field)."""
+    from maritime_jax import config as C
+
+    changes = {}
+    for name in C.FIELDS:
+        text = getattr(args, "cfg_" + name, None)
+        if text is not None:
+            try:
+                changes[name] = C.parse_value(name, text)
+            except ValueError as e:
+                raise CLIError(str(e)) from None
+    try:
+        return C.TrainConfig(**changes)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def _add_threads(p, default_help):
+    p.add_argument("--threads", type=_positive_int, default=None,
+                   help=f"CPU cores this process may use ({default_help})")
+
+
+def _add_train(sub):
+    p = sub.add_parser("train", help="train DDPG with the expert-seeded replay buffer")
+    p.add_argument("--out", required=True, metavar="DIR", help="run directory")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true", help="continue the run in DIR from its checkpoint")
+    mode.add_argument("--overwrite", action="store_true", help="replace the run files in a non-empty DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_threads(p, "default 1: a single small-network run is latency bound and measured ~2x faster "
+                    "on one core than spread over two")
+    _add_config_flags(p)
+    p.set_defaults(handler="maritime_jax.cli:_cmd_train", default_threads=1)
+
+
+def _cmd_train(args):
+    from maritime_jax.experiment import RunDirError, run_training
+
+    config = config_from_args(args)
+    try:
+        _, summary = run_training(config, args.out, resume=args.resume, overwrite=args.overwrite,
+                                  progress=not args.quiet)
+    except RunDirError as e:
+        raise CLIError(str(e)) from None
+    keys = ("episodes", "env_steps", "updates", "wall_s", "compile_s", "success_rate_last_500")
+    print(" ".join(f"{k}={summary[k]}" for k in keys))
+    print(f"run written to {args.out}")
+    return 0
+
+
+def limit_threads(n: int | None) -> None:
+    """Restrict this process to ``n`` CPU cores (before JAX starts its thread pools)."""
+    if n is None or not hasattr(os, "sched_setaffinity"):
+        return
+    cores = sorted(os.sched_getaffinity(0))
+    if n < len(cores):
+        os.sched_setaffinity(0, set(cores[:n]))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="maritime-jax", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="{evaluate,train,reproduce,sweep,bench}")
     _add_evaluate(sub)
+    _add_train(sub)
     _add_bench(sub)
     return parser
 
@@ -92,6 +169,9 @@ def _resolve(spec: str):
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        threads = getattr(args, "threads", None) or getattr(args, "default_threads", None)
+        if "jax" not in sys.modules:  # too late once JAX has started its thread pools
+            limit_threads(threads)
         return int(_resolve(args.handler)(args) or 0)
     except CLIError as e:
         print(f"maritime-jax: error: {e}", file=sys.stderr)
