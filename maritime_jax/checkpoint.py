@@ -72,6 +72,8 @@ def load(path: str, template):
     """Restore a pytree shaped like ``template`` from ``path``; raises ``ValueError`` on mismatch."""
     leaves, treedef = jax.tree_util.tree_flatten_with_path(template)
     with np.load(path) as z:
+        if "__header__" not in z.files:
+            raise ValueError(f"{path}: not a {FORMAT} file")
         header = json.loads(bytes(z["__header__"]).decode())
         if header.get("format") != FORMAT:
             raise ValueError(f"{path}: not a {FORMAT} file")
@@ -83,6 +85,8 @@ def load(path: str, template):
             a = z[k]
             ref = np.asarray(ref)
             if k in header["trim"]:
+                if a.ndim != ref.ndim or a.shape[0] > ref.shape[0] or a.shape[1:] != ref.shape[1:] or a.dtype != ref.dtype:
+                    raise ValueError(f"{path}: entry {k} has shape {a.shape} {a.dtype}, expected at most {ref.shape} {ref.dtype}")
                 full = np.zeros(ref.shape, ref.dtype)
                 full[: a.shape[0]] = a
                 a = full

@@ -75,6 +75,7 @@ def _add_bench(sub):
     s.add_argument("--repeats", type=_positive_int, default=3)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(handler="maritime_jax.bench:cli_bench_sim")
+    _add_bench_train_sweep(bsub)
 
 
 def _add_config_flags(p, skip=()):
@@ -142,6 +143,84 @@ def _cmd_train(args):
     return 0
 
 
+def _add_reproduce(sub):
+    p = sub.add_parser(
+        "reproduce",
+        help="train the expert-seeded agent and the no-expert ablation, run every paper experiment, "
+             "write results.json, report.md and the plots",
+        description="Reproduce the paper's experiments: trains (1) the expert-seeded agent with the paper "
+                    "protocol (5000 episodes, 2000 LOS-PD expert, seed 65220) into DIR/train_expert and (2) "
+                    "the no-expert ablation (pd_episodes=0) into DIR/train_ablation, then Fig. 2, Figs. 3-4, "
+                    "Table 3, Fig. 6, Fig. 7 and 200 fresh random destinations (RL beside LOS-PD), and "
+                    "writes DIR/results.json, DIR/report.md and every plot.")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (must be empty or absent)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--full", action="store_true",
+                      help="the complete paper protocol for both trainings and every evaluation (the default)")
+    mode.add_argument("--quick", action="store_true",
+                      help="first look in a few minutes: the expert-seeded agent still gets the full paper "
+                           "protocol (every evaluation depends on it) but the ablation is stopped after about "
+                           "1500 of its 5000 episodes (resumable with 'maritime-jax train --resume --out "
+                           "DIR/train_ablation --pd-episodes 0'); all evaluations run in full. Without --quick "
+                           "both trainings run the complete protocol")
+    p.add_argument("--overwrite", action="store_true", help="replace earlier reproduce results in a non-empty DIR")
+    p.add_argument("--expert-run", metavar="RUN", default=None,
+                   help="reuse this existing expert-seeded training run instead of training one")
+    p.add_argument("--ablation-run", metavar="RUN", default=None,
+                   help="reuse this existing pd_episodes=0 training run instead of training one")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    _add_threads(p, "default 1: the single-ship trainings are latency bound, ~2x faster on one core")
+    p.set_defaults(handler="experiments.reproduce:cli_reproduce", default_threads=1)
+
+
+_SWEEP_DEVICES_HELP = ("CPU: host devices to shard members over (default one per core: 2 devices measured "
+                       "faster than 1 for 16 members on a 2-core CPU); GPU/TPU: use the first N devices")
+
+
+def _add_sweep(sub):
+    p = sub.add_parser(
+        "sweep", help="train a seeds x hyperparameter grid at once (one compiled, sharded call per static config)",
+        description="Train every member of --seeds K x the --set grids at once. Member seeds are --seed + i. "
+                    "Fields that are traced hyperparameters (learning rates, gamma, tau, pd_episodes, noise, "
+                    "expert gains, wind, update_every) are vmapped in ONE compiled call; fields that change "
+                    "shapes or program structure (network sizes, buffer_size, batch_size, episodes, num_envs, "
+                    "expert, critic_loss, ...) cannot be vmapped, so each distinct value is a separate compiled "
+                    "group, run one after the other. Members are sharded over jax.devices().")
+    p.add_argument("--out", required=True, metavar="DIR", help="sweep directory")
+    p.add_argument("--seeds", type=_positive_int, default=1, metavar="K", help="seeds per grid point (default 1)")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=v1,v2,...",
+                   help="sweep a config field over values (repeatable; grids multiply; tuples as 64x64)")
+    p.add_argument("--eval-path", action="append", default=[], metavar="NAME",
+                   help="evaluate every member on this path (repeatable; default eight-bottom-first and "
+                        "ellipse-starboard; 'none' skips evaluation)")
+    p.add_argument("--overwrite", action="store_true", help="replace the sweep files in a non-empty DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--devices", type=_positive_int, default=None, metavar="N", help=_SWEEP_DEVICES_HELP)
+    p.add_argument("--distributed", action="store_true",
+                   help="call jax.distributed.initialize() first (also done when JAX_COORDINATOR_ADDRESS is set)")
+    _add_config_flags(p)
+    p.set_defaults(handler="maritime_jax.sweep:cli_sweep")
+
+
+def _add_bench_train_sweep(bsub):
+    t = bsub.add_parser("train", help="env steps and updates per second of one training run (paper protocol)",
+                        description="Time one in-memory training run as 'maritime-jax train' runs it. --episodes N "
+                                    "without --pd-episodes keeps the paper's expert share (pd_episodes = 0.4 N).")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_threads(t, "default 1, as 'maritime-jax train'")
+    _add_config_flags(t)
+    t.set_defaults(handler="maritime_jax.bench_train:cli_bench_train", default_threads=1)
+    w = bsub.add_parser("sweep", help="wall time and members per second of sweeps of K seeds",
+                        description="Time 'maritime-jax sweep' (no evaluation) for K = 1, 2, 4, 8, 16 seeds (or each "
+                                    "--members K). Default --episodes 500 (pd_episodes 200).")
+    w.add_argument("--members", type=_positive_int, action="append", default=None, metavar="K",
+                   help="members of one sweep (repeatable; default 1 2 4 8 16)")
+    w.add_argument("--json", action="store_true", help="print one JSON object")
+    w.add_argument("--devices", type=_positive_int, default=None, metavar="N", help=_SWEEP_DEVICES_HELP)
+    _add_config_flags(w)
+    w.set_defaults(handler="maritime_jax.bench_train:cli_bench_sweep")
+
+
 def limit_threads(n: int | None) -> None:
     """Restrict this process to ``n`` CPU cores (before JAX starts its thread pools)."""
     if n is None or not hasattr(os, "sched_setaffinity"):
@@ -157,6 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 metavar="{evaluate,train,reproduce,sweep,bench}")
     _add_evaluate(sub)
     _add_train(sub)
+    _add_reproduce(sub)
+    _add_sweep(sub)
     _add_bench(sub)
     return parser
 

@@ -21,19 +21,25 @@ from maritime_jax import networks
 from maritime_jax.config import HyperParams, TrainConfig
 from maritime_jax.env import ACTION_DIM, OBS_DIM
 
-# Transition row layout in the replay buffer: [obs(4), action(1), reward, terminated, next_obs(4)].
-ROW_WIDTH = 2 * OBS_DIM + ACTION_DIM + 2
+# Transition row layout in the replay buffer:
+# [obs(4), action(1), reward, terminated, next_obs(4), expert_action(1)]. The last column is what the
+# expert commands in ``obs`` (whoever acted): the label of the optional Q-filtered cloning term.
+ROW_WIDTH = 2 * OBS_DIM + 2 * ACTION_DIM + 2
 
 
-def pack(obs, action, reward, terminated, next_obs):
+def pack(obs, action, reward, terminated, next_obs, expert_action=None):
     """Transitions ``(n, ...)`` -> buffer rows ``(n, ROW_WIDTH)``."""
-    return jnp.concatenate([obs, action, reward[:, None], terminated[:, None].astype(jnp.float32), next_obs], axis=-1)
+    if expert_action is None:
+        expert_action = jnp.zeros_like(action)
+    return jnp.concatenate([obs, action, reward[:, None], terminated[:, None].astype(jnp.float32), next_obs,
+                            expert_action], axis=-1)
 
 
 def unpack(rows):
-    """Buffer rows ``(n, ROW_WIDTH)`` -> ``(obs, action, reward, terminated, next_obs)``."""
+    """Buffer rows ``(n, ROW_WIDTH)`` -> ``(obs, action, reward, terminated, next_obs, expert_action)``."""
     o, a = OBS_DIM, OBS_DIM + ACTION_DIM
-    return rows[:, :o], rows[:, o:a], rows[:, a], rows[:, a + 1], rows[:, a + 2:]
+    n = a + 2 + OBS_DIM
+    return rows[:, :o], rows[:, o:a], rows[:, a], rows[:, a + 1], rows[:, a + 2:n], rows[:, n:]
 
 
 @struct.dataclass
@@ -113,7 +119,7 @@ def init(key, config: TrainConfig, hp: HyperParams, nets: Networks) -> DDPGState
 
 def update(state: DDPGState, rows, config: TrainConfig, hp: HyperParams, nets: Networks):
     """One DDPG gradient step on a batch of buffer rows; returns ``(state, (critic_loss, actor_loss))``."""
-    obs, act, rew, term, next_obs = unpack(rows)
+    obs, act, rew, term, next_obs, expert_act = unpack(rows)
     actor_tx, critic_tx = _optimisers(config, hp)
 
     next_q = nets.critic(state.target_critic, next_obs, nets.actor(state.target_actor, next_obs))
@@ -129,8 +135,19 @@ def update(state: DDPGState, rows, config: TrainConfig, hp: HyperParams, nets: N
     c_upd, critic_opt = critic_tx.update(c_grad, state.critic_opt, state.critic)
     critic = state.critic + c_upd
 
+    q_expert = jax.lax.stop_gradient(nets.critic(critic, obs, expert_act))
+    # No expert, no labels: pd_episodes = 0 (the ablation) switches the cloning term off too.
+    bc_weight = jnp.where(hp.pd_episodes > 0, hp.bc_weight, 0.0)
+
     def actor_loss_fn(params):
-        return -jnp.mean(nets.critic(critic, obs, nets.actor(params, obs)))
+        pi = nets.actor(params, obs)
+        q_pi = nets.critic(critic, obs, pi)
+        # Q-filtered expert cloning (after Nair et al. 2018, with the expert relabelling every stored
+        # state, DAgger-style): pull towards the expert's action only where the critic rates it above
+        # the actor's own. bc_weight = 0 is the paper's plain DDPG.
+        better = jax.lax.stop_gradient((q_expert > q_pi).astype(jnp.float32))
+        bc = jnp.mean(better * jnp.sum((pi - expert_act) ** 2, axis=-1))
+        return -jnp.mean(q_pi) + bc_weight * bc
 
     a_loss, a_grad = jax.value_and_grad(actor_loss_fn)(state.actor)
     a_upd, actor_opt = actor_tx.update(a_grad, state.actor_opt, state.actor)

@@ -183,7 +183,7 @@ def run_training(config: TrainConfig, out: str | None, resume: bool = False, ove
     comp = compile_run(config, hp)
     prior_wall = prior_compile = 0.0
     if resuming:
-        template = jax.eval_shape(comp.init, jax.random.PRNGKey(config.seed), hp)
+        template = jax.eval_shape(make_train(config)[0], jax.random.PRNGKey(config.seed), hp)  # not comp.init: compiled
         template = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), template)
         ts = checkpoint.load(os.path.join(out, CHECKPOINT_FILE), template)
         ts = jax.device_put(ts)

@@ -72,8 +72,17 @@ def env_params(config: TrainConfig, hp: HyperParams) -> env.EnvParams:
                          substeps=config.substeps)
 
 
-def make_train(config: TrainConfig):
-    """Build ``(init, run_blocks, train)`` for ``config``'s static shape (see module docstring)."""
+def make_train(config: TrainConfig, *, member_axis: bool = False):
+    """Build ``(init, run_blocks, train)`` for ``config``'s static shape (see module docstring).
+
+    ``member_axis=True`` (sweeps, :mod:`maritime_jax.sweep`): the returned ``run_blocks`` takes a
+    state and hyperparameters with a leading member axis and equals ``vmap(run_blocks, (0, 0, None))``
+    member by member, but loops while *any* member is unfinished (an unbatched predicate) around a
+    vmapped block. ``vmap`` of the per-member while-loop would select every carry leaf, the whole
+    replay buffer included, after every block (measured ~25x slower for one member, 1M-row buffer).
+    A finished member's block is idle (nothing stored, counted, logged or updated); its key, ships and
+    next id are kept, so its state is exactly the unbatched run's. ``init``/``train`` stay unbatched.
+    """
     nets = ddpg.make_networks(config)
     n = config.num_envs
     E = config.episodes
@@ -112,13 +121,13 @@ def make_train(config: TrainConfig):
         a_actor = nets.actor(ts.agent.actor, s.obs)
         a_rl = jnp.clip(a_actor + std[:, None] * noise, -1.0, 1.0)
         action = jnp.where((ep < 0)[:, None], rand, jnp.where((ep < hp.pd_episodes)[:, None], a_expert, a_rl))
-        return action, y_int
+        return action, y_int, a_expert
 
     def vector_step(ts: TrainState, hp: HyperParams, draws) -> TrainState:
         """All ships one step; ``draws`` are this step's pre-drawn random numbers (one batch a block)."""
         params = env_params(config, hp)
         s = ts.ships
-        action, y_int = behaviour(ts, hp, draws["noise"], draws["rand"])
+        action, y_int, a_expert = behaviour(ts, hp, draws["noise"], draws["rand"])
         obs2, env_state, reward, term, trunc, info = jax.vmap(env.step, in_axes=(None, 0, 0, None))(
             None, s.env_state, action, params)
         done = term | trunc
@@ -126,7 +135,7 @@ def make_train(config: TrainConfig):
         env_state = jax.tree_util.tree_map(
             lambda a, b: jnp.where(done.reshape(done.shape + (1,) * (a.ndim - 1)), a, b), state_reset, env_state)
         active = s.episode < E  # warm-up (< 0) and training episodes are stored; idle ids are not
-        rows = ddpg.pack(s.obs, action, reward, term, obs2)
+        rows = ddpg.pack(s.obs, action, reward, term, obs2, a_expert)
         buf = buffer.insert(ts.buffer, rows, active)
 
         training = active & (s.episode >= 0)
@@ -211,4 +220,17 @@ def make_train(config: TrainConfig):
         ts = init(key, hp)
         return jax.lax.while_loop(lambda t: ~finished(t), lambda t: block(t, hp), ts)
 
-    return init, run_blocks, train
+    def run_blocks_members(ts: TrainState, hp: HyperParams, max_blocks) -> TrainState:
+        vblock, vfinished = jax.vmap(block), jax.vmap(finished)
+
+        def body(c):
+            i, t = c
+            new, fin = vblock(t, hp), vfinished(t)
+            keep = lambda a, b: jnp.where(fin.reshape(fin.shape + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
+            return i + 1, new.replace(key=keep(t.key, new.key), next_episode=keep(t.next_episode, new.next_episode),
+                                      ships=jax.tree_util.tree_map(keep, t.ships, new.ships))
+
+        cond = lambda c: (c[0] < max_blocks) & jnp.any(~vfinished(c[1]))  # noqa: E731
+        return jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), ts))[1]
+
+    return init, (run_blocks_members if member_axis else run_blocks), train
