@@ -1,0 +1,299 @@
+"""The one-jit training loop on tiny configs: update schedule, episode log, chunking, ships, vmap, config.
+
+The expected number of gradient updates is recomputed by a plain-Python simulation of the schedule
+(one update per ``update_every`` training env steps over all ships, plus one per finished training
+episode, at the end of each 10-step block, dropped while the buffer holds fewer than a batch), driven
+only by the episode lengths the run logged. Each config is compiled once per module.
+"""
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from maritime_jax import config as C
+from maritime_jax.experiment import episode_log
+from maritime_jax.train import BLOCK_STEPS, LOG_FIELDS, make_train
+
+BASE = C.TrainConfig(episodes=30, pd_episodes=15, buffer_size=5000, batch_size=32)
+MULTI = BASE.replace(episodes=24, pd_episodes=12, num_envs=4)
+KEY = jax.random.PRNGKey(7)
+
+
+@pytest.fixture(scope="module")
+def base():
+    init, run_blocks, train = make_train(BASE)
+    hp = C.hyperparams(BASE)
+    train_c = jax.jit(train).lower(KEY, hp).compile()
+    ts = jax.block_until_ready(train_c(KEY, hp))
+    return dict(init=init, run_blocks=run_blocks, train=train, train_c=train_c, hp=hp, ts=ts)
+
+
+@pytest.fixture(scope="module")
+def multi():
+    _, _, train = make_train(MULTI)
+    hp = C.hyperparams(MULTI)
+    return jax.block_until_ready(jax.jit(train)(KEY, hp))
+
+
+def simulate_schedule(cfg, lengths, warmup_len):
+    """Replay the update schedule from the logged episode lengths (ids 0..E-1) and the warm-up length.
+
+    Returns ``(updates, env_steps_at_end[id], updates_during[id])``.
+    """
+    n, E = cfg.num_envs, cfg.episodes
+    assert cfg.random_episodes == 1
+
+    def length(ep):
+        return warmup_len if ep < 0 else (int(lengths[ep]) if ep < E else math.inf)
+
+    ship_ep = [-1 + i for i in range(n)]
+    remaining = [length(e) for e in ship_ep]
+    next_id = -1 + n
+    credit = pending = stored = updates = completed = env_steps = 0
+    steps_at_end = np.zeros(E, int)
+    upd_at_start = {e: 0 for e in ship_ep}
+    upd_during = np.zeros(E, int)
+    while completed < E:
+        for _ in range(BLOCK_STEPS):
+            finished = []
+            for i in range(n):
+                ep = ship_ep[i]
+                if ep < E:
+                    stored = min(stored + 1, cfg.buffer_size)
+                if 0 <= ep < E:
+                    credit += 1
+                    env_steps += 1
+                remaining[i] -= 1
+                if remaining[i] == 0:
+                    finished.append(i)
+            for i in finished:  # new ids in ship order
+                ep = ship_ep[i]
+                if 0 <= ep < E:
+                    completed += 1
+                    pending += 1
+                    steps_at_end[ep] = env_steps
+                    upd_during[ep] = updates - upd_at_start[ep]
+                ship_ep[i] = next_id
+                upd_at_start[next_id] = updates
+                remaining[i] = length(next_id)
+                next_id += 1
+        n_reg = credit // cfg.update_every
+        credit -= n_reg * cfg.update_every
+        if stored >= cfg.batch_size:
+            updates += n_reg + pending
+        pending = 0
+    return updates, steps_at_end, upd_during
+
+
+def check_run(cfg, ts):
+    cols = episode_log(ts)
+    E = cfg.episodes
+    np.testing.assert_array_equal(cols["episode"], np.arange(E))  # every episode exactly once, by id
+    log = np.asarray(ts.log)
+    np.testing.assert_array_equal(log[:, LOG_FIELDS.index("done")], 1.0)
+    lengths = cols["length"].astype(int)
+    assert np.all((lengths >= 1) & (lengths <= cfg.max_steps))
+    assert int(ts.completed) == E and int(ts.env_steps) == lengths.sum()
+    warmup_len = int(ts.buffer.size) - int(ts.env_steps)  # the one random episode (buffer did not wrap)
+    assert 1 <= warmup_len <= cfg.max_steps and int(ts.buffer.size) < cfg.buffer_size
+    updates, steps_at_end, upd_during = simulate_schedule(cfg, lengths, warmup_len)
+    assert int(ts.agent.updates) == updates
+    np.testing.assert_array_equal(cols["env_steps"].astype(int), steps_at_end)
+    # Per-episode mean losses exist exactly for episodes during which updates ran.
+    has_loss = np.isfinite(cols["critic_loss"])
+    np.testing.assert_array_equal(has_loss, upd_during > 0)
+    np.testing.assert_array_equal(np.isfinite(cols["actor_loss"]), upd_during > 0)
+    assert has_loss[-1]
+    # Behaviour: the expert flies ids < pd_episodes, the learner the rest.
+    np.testing.assert_array_equal(cols["expert"], (np.arange(E) < cfg.pd_episodes).astype(float))
+    np.testing.assert_array_equal(cols["return"], 100.0 * cols["success"])  # +100 once, on reaching
+    return cols, updates
+
+
+# ----------------------------------------------------------------------------- schedule and log
+
+
+def test_update_count_and_log_single_ship(base):
+    cols, updates = check_run(BASE, base["ts"])
+    assert np.all(np.diff(cols["env_steps"]) > 0)  # one ship: episodes end in id order
+    expert = cols["expert"] > 0
+    assert cols["success"][expert].mean() >= 0.9  # the LOS-PD expert reaches its destinations
+    # Sanity of the magnitude: ~ one per 10 steps plus one per episode.
+    total = int(base["ts"].env_steps)
+    assert total // 10 - 5 <= updates <= total // 10 + BASE.episodes + 1
+
+
+def test_update_count_and_log_four_ships(multi):
+    cols, updates = check_run(MULTI, multi)
+    assert int(multi.next_episode) >= MULTI.episodes + MULTI.num_envs - 1
+    expert = cols["expert"] > 0
+    assert cols["success"][expert].mean() >= 0.9
+
+
+# ----------------------------------------------------------------------------- chunking
+
+
+@pytest.fixture(scope="module")
+def chunked(base):
+    ts0 = jax.jit(base["init"])(KEY, base["hp"])
+    return ts0, jax.jit(base["run_blocks"]).lower(ts0, base["hp"], jnp.int32(1)).compile()
+
+
+@pytest.mark.parametrize("chunk", [1, 4, 9])
+def test_chunked_run_blocks_equals_train_bit_for_bit(base, chunked, chunk):
+    ts0, rb = chunked
+    ts, calls = ts0, 0
+    while int(ts.completed) < BASE.episodes:
+        ts = rb(ts, base["hp"], jnp.int32(chunk))
+        calls += 1
+    ref = base["ts"]
+    la, lb = jax.tree_util.tree_leaves(ts), jax.tree_util.tree_leaves(ref)
+    assert len(la) == len(lb)
+    for a, b in zip(la, lb):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # NaNs compare equal
+    blocks = int(np.ceil(int(ref.env_steps) / BLOCK_STEPS))  # at least this many blocks were run
+    assert calls >= blocks / chunk
+
+
+def test_run_blocks_stops_when_done_and_respects_max_blocks(base, chunked):
+    ts0, rb = chunked
+    hp = base["hp"]
+    ts1 = rb(ts0, hp, jnp.int32(3))
+    # Exactly 3 blocks of one ship: 30 vector steps (stored rows = steps while no episode is idle).
+    assert int(ts1.buffer.size) == 3 * BLOCK_STEPS
+    done = base["ts"]
+    again = rb(done, hp, jnp.int32(5))  # a finished run does not move
+    for a, b in zip(jax.tree_util.tree_leaves(again), jax.tree_util.tree_leaves(done)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+# ----------------------------------------------------------------------------- ablation and vmap
+
+
+@pytest.fixture(scope="module")
+def ablation(base):
+    hp0 = C.hyperparams(BASE, pd_episodes=0)  # pd_episodes is traced: same compiled program
+    return hp0, jax.block_until_ready(base["train_c"](jax.random.PRNGKey(8), hp0))
+
+
+def test_no_expert_ablation_runs(ablation):
+    hp0, ts = ablation
+    cfg0 = BASE.replace(pd_episodes=0)
+    cols, _ = check_run(cfg0, ts)
+    assert not cols["expert"].any()
+
+
+@pytest.fixture(scope="module")
+def vmapped(base):
+    return jax.jit(jax.vmap(base["train"]))
+
+
+def _stack(*trees):
+    return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *trees)
+
+
+def _member(tree, i):
+    return jax.tree_util.tree_map(lambda a: a[i], tree)
+
+
+def test_vmap_over_seeds_equals_separate_runs(base, vmapped):
+    """Two seeds (one with the expert, one the ablation) in one vmapped call == two separate runs.
+
+    With the paper's learning rates the two agree to float rounding only until Adam amplifies it
+    (a gradient within rounding of zero flips the sign of an lr-sized step; measured: 1e-8 after the
+    first updates, 1e-4 within ~30), so the element-wise comparison uses tiny learning rates, where
+    a flipped step is harmless; the paper-rate run checks what float noise cannot move.
+    """
+    keys = jnp.stack([KEY, jax.random.PRNGKey(8)])
+    slow = dict(actor_lr=1e-7, critic_lr=1e-7)
+    hp_a, hp_b = C.hyperparams(BASE, **slow), C.hyperparams(BASE, pd_episodes=0, **slow)
+    both = jax.block_until_ready(vmapped(keys, _stack(hp_a, hp_b)))
+    refs = [base["train_c"](keys[0], hp_a), base["train_c"](keys[1], hp_b)]
+    for i, ref in enumerate(refs):
+        member = _member(both, i)
+        for a, b in zip(jax.tree_util.tree_leaves(member), jax.tree_util.tree_leaves(ref)):
+            a, b = np.asarray(a), np.asarray(b)
+            if np.issubdtype(a.dtype, np.floating):
+                np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-4)
+            else:
+                np.testing.assert_array_equal(a, b)
+        check_run(BASE.replace(pd_episodes=[15, 0][i]), member)
+    assert not np.array_equal(np.asarray(both.log[0]), np.asarray(both.log[1]))  # members differ
+
+
+def test_vmap_at_paper_rates(base, ablation, vmapped):
+    hp0, ts_ablation = ablation
+    keys = jnp.stack([KEY, jax.random.PRNGKey(8)])
+    both = jax.block_until_ready(vmapped(keys, _stack(base["hp"], hp0)))
+    for i, (cfg, ref) in enumerate(((BASE, base["ts"]), (BASE.replace(pd_episodes=0), ts_ablation))):
+        member = _member(both, i)
+        check_run(cfg, member)
+        a, b = episode_log(member), episode_log(ref)
+        for col in ("episode", "expert", "done"):
+            np.testing.assert_array_equal(a[col], b[col])
+        pd = a["expert"] > 0  # expert episodes do not depend on the actor: same flights
+        np.testing.assert_array_equal(a["length"][pd], b["length"][pd])
+        np.testing.assert_array_equal(a["success"][pd], b["success"][pd])
+    # Members are independent: replacing member 1 leaves member 0 bit-for-bit unchanged.
+    other = jax.block_until_ready(vmapped(jnp.stack([KEY, jax.random.PRNGKey(99)]),
+                                          _stack(base["hp"], C.hyperparams(BASE, pd_episodes=3))))
+    for a, b in zip(jax.tree_util.tree_leaves(_member(other, 0)), jax.tree_util.tree_leaves(_member(both, 0))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+# ----------------------------------------------------------------------------- config validation
+
+
+@pytest.mark.parametrize("changes, fragment", [
+    (dict(episodes=-5), "episodes must be a positive integer, got -5"),
+    (dict(episodes=0), "episodes must be a positive integer, got 0"),
+    (dict(pd_episodes=-1), "pd_episodes must be a non-negative integer, got -1"),
+    (dict(episodes=10, pd_episodes=11), "pd_episodes (11) must not exceed episodes (10)"),
+    (dict(batch_size=256, buffer_size=100), "batch_size (256) must not exceed buffer_size (100)"),
+    (dict(gamma=1.0), "gamma must be in [0, 1)"),
+    (dict(tau=1.5), "tau must be in (0, 1]"),
+    (dict(actor_lr=-1e-3), "actor_lr must be a positive number"),
+    (dict(actor_hidden=()), "actor_hidden must be a non-empty tuple"),
+    (dict(critic_loss="l1"), "critic_loss must be one of huber, mse, got 'l1'"),
+    (dict(expert="mpc"), "expert must be one of los, ilos"),
+    (dict(num_envs=2.5), "num_envs must be a positive integer"),
+    (dict(episodes=True), "episodes must be a positive integer, got True"),
+])
+def test_config_validation_messages(changes, fragment):
+    with pytest.raises(ValueError) as e:
+        C.TrainConfig(**changes)
+    assert fragment in str(e.value)
+
+
+def test_from_dict_rejects_unknown_fields_and_round_trips():
+    with pytest.raises(ValueError, match=r"unknown config field\(s\) bogus, zeta; valid fields: episodes, "):
+        C.from_dict({"episodes": 10, "zeta": 1, "bogus": 2})
+    cfg = BASE.replace(actor_hidden=(32, 16), seed=3)
+    back = C.from_dict(json.loads(cfg.to_json()))  # JSON turns tuples into lists
+    assert back == cfg and back.actor_hidden == (32, 16)
+    with pytest.raises(ValueError, match="pd_episodes"):
+        C.from_dict({"episodes": 5, "pd_episodes": 6})
+
+
+def test_parse_value():
+    assert C.parse_value("episodes", "40") == 40
+    assert C.parse_value("actor_lr", "1e-3") == 1e-3
+    assert C.parse_value("actor_hidden", "64,32") == (64, 32)
+    assert C.parse_value("episode_end_update", "false") is False
+    assert C.parse_value("episode_end_update", "yes") is True
+    assert C.parse_value("critic_loss", "huber") == "huber"
+    for name, text, fragment in [("episodes", "ten", "episodes expects int, got 'ten'"),
+                                 ("episodes", "1.5", "episodes expects int"),
+                                 ("actor_lr", "nan", "actor_lr expects float, got 'nan'"),
+                                 ("actor_lr", "inf", "actor_lr expects float"),
+                                 ("actor_hidden", "64,a", "actor_hidden expects comma-separated ints"),
+                                 ("episode_end_update", "maybe", "episode_end_update expects bool")]:
+        with pytest.raises(ValueError) as e:
+            C.parse_value(name, text)
+        assert fragment in str(e.value)
+    with pytest.raises(ValueError, match="unknown config field 'epsiodes'; valid fields: episodes"):
+        C.parse_value("epsiodes", "10")
