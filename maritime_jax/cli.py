@@ -177,6 +177,10 @@ _SWEEP_DEVICES_HELP = ("CPU: host devices to shard members over (default one per
                        "faster than 1 for 16 members on a 2-core CPU); GPU/TPU: use the first N devices")
 
 
+_VMAP_WIDTH_HELP = ("members vmapped together on a device (default: all of its members); smaller runs the "
+                    "device's members as consecutive vmapped batches in the same compiled call")
+
+
 def _add_sweep(sub):
     p = sub.add_parser(
         "sweep", help="train a seeds x hyperparameter grid at once (one compiled, sharded call per static config)",
@@ -196,6 +200,10 @@ def _add_sweep(sub):
     p.add_argument("--overwrite", action="store_true", help="replace the sweep files in a non-empty DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--devices", type=_positive_int, default=None, metavar="N", help=_SWEEP_DEVICES_HELP)
+    p.add_argument("--vmap-width", type=_positive_int, default=None, metavar="W", help=_VMAP_WIDTH_HELP)
+    p.add_argument("--no-compact", action="store_true",
+                   help="keep finished members in their batch (default on CPU: once at most half a batch is "
+                        "unfinished and it pays for one more compilation, continue in a batch half the size)")
     p.add_argument("--distributed", action="store_true",
                    help="call jax.distributed.initialize() first (also done when JAX_COORDINATOR_ADDRESS is set)")
     _add_config_flags(p)
@@ -217,6 +225,7 @@ def _add_bench_train_sweep(bsub):
                    help="members of one sweep (repeatable; default 1 2 4 8 16)")
     w.add_argument("--json", action="store_true", help="print one JSON object")
     w.add_argument("--devices", type=_positive_int, default=None, metavar="N", help=_SWEEP_DEVICES_HELP)
+    w.add_argument("--vmap-width", type=_positive_int, default=None, metavar="W", help=_VMAP_WIDTH_HELP)
     _add_config_flags(w)
     w.set_defaults(handler="maritime_jax.bench_train:cli_bench_sweep")
 

@@ -11,7 +11,9 @@ earth x-axis).
 Integration (:func:`step`): the rate-limited first-order rudder lag has a closed-form solution over a
 step with ``delta_c`` held, so ``delta(t)`` is evaluated exactly at every RK4 stage and only the six
 rigid-body states are integrated numerically. This removes the kink in ``delta_dot`` that a plain RK4
-over all seven states has to step across.
+over all seven states has to step across. RK4 takes ``DEFAULT_SUBSTEPS`` sub-steps per step, more for a
+ship whose state is stiff (large drift at low speed), so that the step stays finite over the whole
+operating envelope (see :func:`step_soa`).
 
 The elementwise core (:func:`derivatives_soa`, :func:`step_soa`) works on the state components as
 separate arrays of any common shape (structure of arrays), which is what XLA vectorises best over
@@ -32,9 +34,22 @@ STATE_DIM = 7
 STATE_NAMES = ("u", "v", "r", "x", "y", "psi", "delta")
 DT = 0.3
 """One environment step (non-dimensional time; 5.6 s full scale)."""
+# Default accuracy, measured against the float64 DOP853 oracle (tests/test_dynamics_accuracy.py;
+# float32 `step`; worst of the ±35° turning circles (advance, transfer, tactical diameter) and the
+# 10/10, 20/20 zig-zags starting to either side (1st and 2nd overshoot); criteria 0.5 % and 0.5°):
+#   substeps  turning circle  zig-zag overshoot            x, y, psi after 100 steps vs spec
+#   1         0.031 %         6.6° (rudder switches a step  6.7e-4
+#                             early/late: heading off ~0.2° at a near-threshold crossing)
+#   2         0.0050 %        0.015°                        1.2e-4
+#   4         0.0009 %        0.0045°                       2.2e-5
+# 1 fails the zig-zag criterion, so 2 is the smallest count that meets both (with >= 30x margin).
 DEFAULT_SUBSTEPS = 2
-"""RK4 sub-steps per 0.3 step at the default accuracy (see tests/test_dynamics_accuracy.py)."""
+"""RK4 sub-steps per 0.3 step at the default accuracy (more where the state is stiff, see step_soa)."""
 MAX_RUDDER = math.radians(35.0)
+MAX_SUBSTEPS = 256
+"""Cap of the sub-step count per step that :func:`step_soa` takes for stiff states."""
+STABLE_H_RHO = 2.0
+"""Target ``h · rho`` per RK4 sub-step (RK4 is stable to ``h·|lambda| = 2.785`` on the real axis)."""
 
 # Operating envelope accepted at the Python boundary (issue: no NaN/Inf anywhere inside it).
 ENVELOPE = {
@@ -140,7 +155,9 @@ class Derived(NamedTuple):
 def derive(vessel: Vessel) -> Derived:
     """Non-dimensional masses, inverse mass matrix and grouped constants of ``vessel``."""
     v = vessel
-    U = v.Fn * jnp.sqrt(v.g * v.L)
+    # Python floats (the default vessel) stay float64 until XLA rounds each constant once.
+    root = math.sqrt(v.g * v.L) if isinstance(v.g * v.L, (int, float)) else jnp.sqrt(v.g * v.L)
+    U = v.Fn * root
     N = 0.5 * v.L**2 * v.d
     m = v.Cb * v.L * v.B * v.d / N
     mx = v.mx_vol / N
@@ -169,10 +186,62 @@ def derive(vessel: Vessel) -> Derived:
     )
 
 
-def _accelerations(u, v, r, cpsi, spsi, delta, wind_speed, wind_dir, vessel: Vessel, k: Derived):
-    """(u_dot, v_dot, r_dot) from hull, propeller, rudder, Coriolis and wind forces (elementwise)."""
+# --- Vectorisable float32 transcendentals -------------------------------------------------------
+# XLA:CPU lowers sin, cos and atan2 to scalar libm calls (sinf, sincosf, atan2f) inside otherwise
+# AVX-vectorised loop fusions, and XLA duplicates cheap producers into every consumer fusion, so the
+# original step spent ~75 % of its time in ~330 scalar libm calls per ship-step. These Cephes-style
+# polynomial kernels are built from mul/add/select only, so they vectorise; their float32 error is
+# ~1 ulp (sin/cos <= 8e-8 abs for |x| <= 200, atan2 <= 2.7e-7 abs, about jnp's own). float64 inputs
+# (jax_enable_x64) fall back to the jnp functions so double-precision runs stay double-precision.
+_PIO2_1, _PIO2_2, _PIO2_3 = 1.5703125, 4.837512969970703125e-4, 7.54978995489188216e-8  # Cody-Waite pi/2
+
+
+def _is_f64(x) -> bool:
+    return jnp.result_type(x) == jnp.float64
+
+
+def _sincos(x):
+    """``(sin x, cos x)`` elementwise (rad): quadrant reduction + minimax polynomials on ±pi/4."""
+    x = jnp.asarray(x)
+    if _is_f64(x):
+        return jnp.sin(x), jnp.cos(x)
+    x = x.astype(jnp.result_type(x, jnp.float32))
+    n = jnp.round(x * (2.0 / math.pi))
+    t = ((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3  # |t| <= pi/4
+    z = t * t
+    s = ((-1.9515295891e-4 * z + 8.3321608736e-3) * z - 1.6666654611e-1) * z * t + t
+    c = ((2.443315711809948e-5 * z - 1.388731625493765e-3) * z + 4.166664568298827e-2) * z * z - 0.5 * z + 1.0
+    q = n.astype(jnp.int32)
+    odd = (q & 1) == 1
+    sn = jnp.where(odd, c, s)
+    cs = jnp.where(odd, s, c)
+    return jnp.where((q & 2) == 2, -sn, sn), jnp.where(((q + 1) & 2) == 2, -cs, cs)
+
+
+def _atan2(y, x):
+    """``atan2(y, x)`` elementwise (rad, in [-pi, pi]; 0 at the origin), one division, no libm."""
+    if _is_f64(y) or _is_f64(x):
+        return jnp.arctan2(y, x)
+    ax, ay = jnp.abs(x), jnp.abs(y)
+    hi, lo = jnp.maximum(ax, ay), jnp.minimum(ax, ay)
+    mid = lo > 0.41421356237309503 * hi  # reduce [tan(pi/8), 1] to |t| <= tan(pi/8) around pi/4
+    t = jnp.where(mid, lo - hi, lo) / jnp.where(mid, lo + hi, jnp.where(hi == 0, 1.0, hi))
+    z = t * t
+    a = (((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z - 3.33329491539e-1) * z * t + t
+    a = jnp.where(mid, a + math.pi / 4, a)
+    a = jnp.where(ay > ax, math.pi / 2 - a, a)
+    a = jnp.where(x < 0, math.pi - a, a)
+    return jnp.where(y < 0, -a, a)
+
+
+def _accelerations(u, v, r, cpsi, spsi, sd, cd, wind_speed, cw, sw, vessel: Vessel, k: Derived):
+    """(u_dot, v_dot, r_dot) from hull, propeller, rudder, Coriolis and wind forces (elementwise).
+
+    Takes cos/sin of the heading ``(cpsi, spsi)``, of the rudder angle ``(cd, sd)`` and of the wind
+    direction ``(cw, sw)`` precomputed, so a step evaluates each of them only where it changes.
+    """
     p = vessel
-    beta = jnp.arctan2(-v, u)
+    beta = _atan2(-v, u)
     b2 = beta * beta
     r2 = r * r
     # Hull.
@@ -191,7 +260,6 @@ def _accelerations(u, v, r, cpsi, spsi, delta, wind_speed, wind_dir, vessel: Ves
     gammaR = jnp.where(betaP > 0, p.gammaR_pos, p.gammaR_neg)
     vR = gammaR * (v + p.lR * r)
     UR = jnp.sqrt(uR * uR + vR * vR)
-    sd, cd = jnp.sin(delta), jnp.cos(delta)
     # U_R²·sin(alpha_R), alpha_R = delta - atan2(-v_R, u_R), expanded without the atan2.
     FN = k.rudder_gain * UR * (uR * sd + vR * cd)
     XR = -p.one_minus_tR * FN * sd
@@ -202,7 +270,6 @@ def _accelerations(u, v, r, cpsi, spsi, delta, wind_speed, wind_dir, vessel: Ves
     YC = -k.m * u * r
     NC = -k.mxG * u * r
     # Wind, applied only when there is wind (authors' model). cos/sin gamma_w·U_wr² = -u_rw·U_wr, ...
-    cw, sw = jnp.cos(wind_dir), jnp.sin(wind_dir)
     urw = u - wind_speed * (cw * cpsi + sw * spsi)  # u_w = V_w cos(beta_w - psi)
     vrw = v - wind_speed * (sw * cpsi - cw * spsi)  # v_w = V_w sin(beta_w - psi)
     Uwr = jnp.sqrt(urw * urw + vrw * vrw)
@@ -215,6 +282,75 @@ def _accelerations(u, v, r, cpsi, spsi, delta, wind_speed, wind_dir, vessel: Ves
     Y = YH + YR + YC + YW
     Nz = NH + NR + NC + NW
     return X * k.inv_m11, k.Minv22 * Y + k.Minv23 * Nz, k.Minv23 * Y + k.Minv33 * Nz
+
+
+def _stiffness(u, v, r, sd, cd, wind_speed, vessel: Vessel, k: Derived):
+    """Bound (1/time, elementwise) on the spectral radius of the (u, v, r, psi) Jacobian.
+
+    The infinity norm (max row sum) of the analytic Jacobian ``d(u_dot, v_dot, r_dot)/d(u, v, r, psi)``
+    of the hull, propeller, rudder (``gamma_R`` held), Coriolis and wind terms after a diagonal
+    similarity scaling of r, with the wind partials bounded by ``2·(rho_a/rho)·A·U_wr·(1, 1, V_w)``
+    and ``|d psi_dot/d r| = 1``. At large drift or low speed the hull's cubic terms make the sway/yaw
+    modes fast (|lambda| up to ~180 in the envelope corners, ~4 in a 35° turn at design speed), and a
+    fixed 0.15 RK4 sub-step diverges there. Checked against finite-difference Jacobians of the float64
+    oracle: ``rho >= |lambda|max`` and ``rho ~ 1.5 |lambda|max`` typically.
+    """
+    p = vessel
+    D = jnp.maximum(u * u + v * v, 1e-12)
+    beta = _atan2(-v, u)
+    bu, bv = v / D, -u / D  # d beta / du, d beta / dv
+    b2, r2, br = beta * beta, r * r, beta * r
+    XHb = 2.0 * p.Xbb * beta + p.Xbr_my * r + 4.0 * p.Xbbbb * b2 * beta
+    XHr = p.Xbr_my * beta + 2.0 * p.Xrr * r
+    YHb = p.Yb + 3.0 * p.Ybbb * b2 + 2.0 * p.Ybbr * br + p.Ybrr * r2
+    YHr = p.Yr_mx + p.Ybbr * b2 + 2.0 * p.Ybrr * br + 3.0 * p.Yrrr * r2
+    NHb = p.Nb + 3.0 * p.Nbbb * b2 + 2.0 * p.Nbbr * br + p.Nbrr * r2
+    NHr = p.Nr + p.Nbbr * b2 + 2.0 * p.Nbrr * br + 3.0 * p.Nrrr * r2
+    # Propeller and rudder inflow.
+    J = k.kp_J * u
+    KT = p.kt0 + J * (p.kt1 + p.kt2 * J)
+    dKT = k.kp_J * (p.kt1 + 2.0 * p.kt2 * J)
+    root = jnp.sqrt(u * u + k.c2 * KT)
+    slip = u + p.kappa * (root - u)
+    dslip = 1.0 - p.kappa + p.kappa * (u + 0.5 * k.c2 * dKT) / jnp.maximum(root, 1e-12)
+    q = jnp.sqrt(p.eta * slip * slip + (1.0 - p.eta) * u * u)
+    uR = p.eps * p.one_minus_wP * q
+    duR = p.eps * p.one_minus_wP * (p.eta * slip * dslip + (1.0 - p.eta) * u) / jnp.maximum(q, 1e-12)
+    gammaR = jnp.where(beta - p.xP * r > 0, p.gammaR_pos, p.gammaR_neg)
+    vR = gammaR * (v + p.lR * r)
+    UR = jnp.maximum(jnp.sqrt(uR * uR + vR * vR), 1e-12)
+    lift = uR * sd + vR * cd
+    dFu = k.rudder_gain * (uR / UR * lift + UR * sd) * duR  # dF_N/du
+    dFv = k.rudder_gain * (vR / UR * lift + UR * cd) * gammaR  # dF_N/dv; dF_N/dr = l_R · dF_N/dv
+    cX, cY, cN = -p.one_minus_tR * sd, -(1.0 + p.aH) * cd, -(p.xR + p.aH * p.xH) * cd
+    # Wind partial bound (only when there is wind): |d(x_rw·U_wr)/d(u, v, psi)| <= 2·U_wr·(1, 1, V_w).
+    Uwr_max = jnp.abs(wind_speed) + jnp.sqrt(u * u + v * v)
+    w = jnp.where(wind_speed > 0, 2.0 * k.air * Uwr_max, 0.0)
+    wpsi = 1.0 + jnp.abs(wind_speed)
+    # Signed dF/d(u, v, r) for X, Y, N (the wind enters as a separate non-negative bound).
+    Xu = 2.0 * p.X0 * u + XHb * bu + k.xp_scale * dKT + cX * dFu
+    Xv = XHb * bv + k.m * r + cX * dFv
+    Xr = XHr + k.m * v + 2.0 * k.mxG * r + cX * p.lR * dFv
+    Yu, Yv, Yr = YHb * bu - k.m * r + cY * dFu, YHb * bv + cY * dFv, YHr - k.m * u + cY * p.lR * dFv
+    Nu, Nv, Nr = NHb * bu - k.mxG * r + cN * dFu, NHb * bv + cN * dFv, NHr - k.mxG * u + cN * p.lR * dFv
+    # Jacobian of the accelerations: the inverse mass matrix times dF.
+    Juu, Juv, Jur = k.inv_m11 * Xu, k.inv_m11 * Xv, k.inv_m11 * Xr
+    Jvu, Jvv, Jvr = (k.Minv22 * Yu + k.Minv23 * Nu, k.Minv22 * Yv + k.Minv23 * Nv, k.Minv22 * Yr + k.Minv23 * Nr)
+    Jru, Jrv, Jrr = (k.Minv23 * Yu + k.Minv33 * Nu, k.Minv23 * Yv + k.Minv33 * Nv, k.Minv23 * Yr + k.Minv33 * Nr)
+    wX = k.inv_m11 * p.Ax * w
+    wY = jnp.abs(k.Minv22) * p.Ay * w + jnp.abs(k.Minv23) * 0.5 * p.Ay * p.L_oa * w
+    wN = jnp.abs(k.Minv23) * p.Ay * w + jnp.abs(k.Minv33) * 0.5 * p.Ay * p.L_oa * w
+    # The spectral radius is similarity invariant: scale the r coordinate by c (one Osborne
+    # balancing step, |J_vr|·c = |J_rv|/c) before taking the infinity norm, which is otherwise
+    # dominated by the large yaw row of this strongly non-normal matrix. psi only enters via wind.
+    ab = jnp.abs
+    c = jnp.sqrt(jnp.maximum(ab(Jrv) + ab(Jru), 1e-12) / jnp.maximum(ab(Jvr) + ab(Jur), 1e-12))
+    c = jnp.clip(c, 1e-3, 1e3)
+    # psi is scaled like r, so the psi_dot = r row sums to 1.
+    row_u = ab(Juu) + ab(Juv) + ab(Jur) * c + wX * (2.0 + wpsi * c)
+    row_v = ab(Jvu) + ab(Jvv) + ab(Jvr) * c + wY * (2.0 + wpsi * c)
+    row_r = (ab(Jru) + ab(Jrv)) / c + ab(Jrr) + wN * (2.0 / c + wpsi)
+    return jnp.maximum(jnp.maximum(row_u, row_v), jnp.maximum(row_r, 1.0))
 
 
 def rudder_response(delta0, delta_c, t, vessel: Vessel = KCS, k: Derived | None = None):
@@ -246,44 +382,91 @@ def derivatives_soa(u, v, r, x, y, psi, delta, delta_c, wind_speed=0.0, wind_dir
     """Time derivatives of the seven state components given as separate arrays (any shape)."""
     k = derive(vessel)
     delta_c = jnp.clip(delta_c, -MAX_RUDDER, MAX_RUDDER)
-    cpsi, spsi = jnp.cos(psi), jnp.sin(psi)
-    du, dv, dr = _accelerations(u, v, r, cpsi, spsi, delta, wind_speed, wind_dir, vessel, k)
+    spsi, cpsi = _sincos(psi)
+    sd, cd = _sincos(delta)
+    sw, cw = _sincos(wind_dir)
+    du, dv, dr = _accelerations(u, v, r, cpsi, spsi, sd, cd, wind_speed, cw, sw, vessel, k)
     dx = u * cpsi - v * spsi
     dy = u * spsi + v * cpsi
     return du, dv, dr, dx, dy, r, rudder_rate(delta, delta_c, vessel, k)
+
+
+_RK4_W = (1.0, 2.0, 2.0, 1.0)  # stage weights (times h/6)
+_RK4_A = (0.5, 0.5, 1.0, 0.0)  # next stage's increment along this stage's slope (fractions of h)
 
 
 def step_soa(
     u, v, r, x, y, psi, delta, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = KCS,
     dt: float = DT, substeps: int = DEFAULT_SUBSTEPS,
 ):
-    """One step of length ``dt`` with ``delta_c`` held: exact rudder, RK4 with ``substeps`` sub-steps.
+    """One step of length ``dt`` with ``delta_c`` held: exact rudder, RK4 with at least ``substeps``.
 
     Components are separate arrays of one broadcastable shape; returns the seven new components.
-    ``substeps`` is static (a Python int).
+    ``substeps`` (a static Python int) is the sub-step count where the dynamics are not stiff: a
+    sub-step is ``h = dt/substeps`` unless the :func:`_stiffness` bound ``rho`` of the state at its
+    start asks for less, in which case the rest of the step is split into equal sub-steps with
+    ``h·rho <= STABLE_H_RHO`` (at most ``MAX_SUBSTEPS`` per step). This keeps the explicit RK4 inside
+    its stability region at large drift or low speed, where the hull's cubic terms make the sway and
+    yaw modes fast; in the turning circles and zig-zags of the accuracy tests every ship takes exactly
+    ``substeps`` sub-steps. The rudder angle at each stage time comes from :func:`rudder_response`.
+
+    Implementation: a ``while_loop`` over sub-steps (until every ship of the batch has reached
+    ``dt``; finished ships are frozen) around a ``fori_loop`` over the four RK4 stages. One derivative
+    evaluation per loop body stops XLA:CPU from re-computing the cheap parts of earlier stages inside
+    every later fusion (the statically unrolled form was ~2x slower and 3-5x slower to compile).
+    Dynamic trip count: forward-mode differentiable, not reverse-mode.
     """
     if int(substeps) < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     k = derive(vessel)
+    substeps = int(substeps)
+    dtype = jnp.result_type(u, v, r, x, y, psi, delta, jnp.float32)
+    shape = jnp.broadcast_shapes(*(jnp.shape(a) for a in (u, v, r, x, y, psi, delta, delta_c, wind_speed, wind_dir)))
+    s0 = tuple(jnp.broadcast_to(jnp.asarray(a, dtype), shape) for a in (u, v, r, x, y, psi))
+    delta = jnp.broadcast_to(jnp.asarray(delta, dtype), shape)
     delta_c = jnp.clip(delta_c, -MAX_RUDDER, MAX_RUDDER)
-    h = dt / substeps
-    cw_args = (wind_speed, wind_dir, vessel, k)
+    sw, cw = _sincos(wind_dir)
+    dt = jnp.asarray(dt, dtype)
+    h_nominal = dt / substeps
+    w_st, a_st = (jnp.asarray(t, dtype) for t in (_RK4_W, _RK4_A))
 
-    def f(t, s):
+    def f(rudder_sc, s):
         su, sv, sr, spsi_ = s[0], s[1], s[2], s[5]
-        d = rudder_response(delta, delta_c, t, vessel, k)
-        c, sn = jnp.cos(spsi_), jnp.sin(spsi_)
-        du, dv, dr = _accelerations(su, sv, sr, c, sn, d, *cw_args)
+        sn, c = _sincos(spsi_)
+        sd, cd = rudder_sc
+        du, dv, dr = _accelerations(su, sv, sr, c, sn, sd, cd, wind_speed, cw, sw, vessel, k)
         return (du, dv, dr, su * c - sv * sn, su * sn + sv * c, sr)
 
-    s = (u, v, r, x, y, psi)
-    for i in range(int(substeps)):  # static unroll: substeps is small and fixed
-        t0 = i * h
-        k1 = f(t0, s)
-        k2 = f(t0 + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(s, k1)))
-        k3 = f(t0 + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(s, k2)))
-        k4 = f(t0 + h, tuple(a + h * b for a, b in zip(s, k3)))
-        s = tuple(a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))
+    def substep(carry):
+        base, t_done, done, count = carry
+        sd, cd = _sincos(rudder_response(delta, delta_c, t_done, vessel, k))
+        rho = _stiffness(base[0], base[1], base[2], sd, cd, wind_speed, vessel, k)
+        rem = dt - t_done
+        h_max = jnp.minimum(h_nominal, STABLE_H_RHO / rho)
+        pieces = jnp.ceil(rem / h_max - 1e-3)  # the tolerance keeps rem = m·h_nominal at m pieces
+        last = (pieces <= 1.0) | (count >= MAX_SUBSTEPS - 1) | ~jnp.isfinite(pieces)
+        h = jnp.where(last, rem, rem / pieces)
+
+        # sin/cos of the exact rudder angle at the three distinct stage times t0, t0 + h/2, t0 + h.
+        mid = _sincos(rudder_response(delta, delta_c, t_done + 0.5 * h, vessel, k))
+        end = _sincos(rudder_response(delta, delta_c, t_done + h, vessel, k))
+
+        def stage(st, sc):
+            cur, acc = sc
+            rsc = tuple(jnp.where(st == 0, a, jnp.where(st == 3, c, b)) for a, b, c in zip((sd, cd), mid, end))
+            slope = f(rsc, cur)
+            acc = tuple(a + w_st[st] * b for a, b in zip(acc, slope))
+            cur = tuple(b + a_st[st] * h * sl for b, sl in zip(base, slope))
+            return cur, acc
+
+        zeros = tuple(jnp.zeros_like(a) for a in base)
+        _, acc = jax.lax.fori_loop(0, 4, stage, (base, zeros))
+        base = tuple(jnp.where(done, b, b + (h / 6.0) * a) for b, a in zip(base, acc))
+        return base, jnp.where(done, t_done, t_done + h), done | last, count + 1
+
+    t0 = jnp.zeros_like(s0[0])  # *_like keeps shard_map's varying-axis type of the inputs
+    carry = (s0, t0, jnp.zeros_like(t0, dtype=bool), jnp.int32(0))
+    s, _, _, _ = jax.lax.while_loop(lambda c: ~jnp.all(c[2]), substep, carry)
     return (*s, rudder_response(delta, delta_c, dt, vessel, k))
 
 

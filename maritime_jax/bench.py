@@ -1,0 +1,275 @@
+"""Simulator throughput benchmark (``maritime-jax bench sim``) and its scipy baseline.
+
+:func:`bench_sim` advances ``ships`` independent KCS ships for ``steps`` environment steps of 0.3
+(float32, structure of arrays: seven ``(ships,)`` arrays) in one jitted ``lax.scan`` over
+:func:`maritime_jax.dynamics.step_soa`, with the ship axis sharded over CPU devices, and reports
+ship-steps per second. :func:`bench_scipy` times the same model for one ship with scipy
+``solve_ivp`` (one fresh solve per step, the way a per-step Python simulator runs it).
+
+Host-device setup (decided here, documented in ``benchmarks/README.md``): XLA's CPU backend is one
+device that runs each loop fusion on one core, so to use every core the ship axis is sharded over
+``os.cpu_count()`` host devices. The device count and XLA flags are fixed when JAX initialises its
+backend, so :func:`configure_host` must run before any JAX computation; the CLI handler and
+``benchmarks/bench_sim.py`` call it first thing. It requests ``os.cpu_count()`` CPU devices
+(``jax_num_cpu_devices``) and, on AVX-512 CPUs, adds ``--xla_cpu_prefer_vector_width=512`` to
+``XLA_FLAGS`` (~12 % faster here) -- unless the backend is already initialised or the user already
+chose (``XLA_FLAGS`` containing ``--xla_force_host_platform_device_count`` /
+``--xla_cpu_prefer_vector_width``, or ``MARITIME_JAX_BENCH_NO_HOST_SETUP=1``). Importing this module
+has no such side effect, so library users keep their own JAX configuration. The flags in effect are
+reported in the result (``xla_flags``, ``devices_available``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from maritime_jax.dynamics import DEFAULT_SUBSTEPS, DT, KCS, MAX_RUDDER, derive, step_soa
+
+_FORCE_FLAG = "--xla_force_host_platform_device_count"
+_WIDTH_FLAG = "--xla_cpu_prefer_vector_width"
+
+
+def _cpu_has_avx512() -> bool:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    return " avx512f " in f" {line.split(':', 1)[1].strip()} "
+    except OSError:
+        pass
+    return False
+
+
+def configure_host() -> dict:
+    """Request one CPU device per core and 512-bit vectors before JAX's backend starts (module doc).
+
+    Returns what it changed: ``{"num_cpu_devices": int | None, "vector_width": 512 | None}``.
+    """
+    done = {"num_cpu_devices": None, "vector_width": None}
+    if os.environ.get("MARITIME_JAX_BENCH_NO_HOST_SETUP") == "1":
+        return done
+    from jax._src import xla_bridge
+
+    if xla_bridge.backends_are_initialized():
+        return done
+    flags = os.environ.get("XLA_FLAGS", "")
+    if _WIDTH_FLAG not in flags and _cpu_has_avx512():
+        os.environ["XLA_FLAGS"] = f"{flags} {_WIDTH_FLAG}=512".strip()
+        done["vector_width"] = 512
+    if _FORCE_FLAG not in flags and (os.cpu_count() or 1) > 1:
+        jax.config.update("jax_num_cpu_devices", os.cpu_count())
+        done["num_cpu_devices"] = os.cpu_count()
+    return done
+
+
+RUDDER_OMEGA = 0.07
+"""Angular frequency (rad per step) of the benchmark's sinusoidal rudder command."""
+
+
+def _positive_int(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _rollout_fn(steps: int, substeps: int):
+    """``(state, phase, wind_speed, wind_dir) -> state`` after ``steps`` steps; all ``(n,)`` float32."""
+
+    def run(state, phase, wind_speed, wind_dir):
+        def body(s, k):
+            # Per-ship sinusoidal full-scale rudder command: data dependent, so nothing is folded.
+            delta_c = MAX_RUDDER * jnp.sin(RUDDER_OMEGA * k + phase)
+            return step_soa(*s, delta_c, wind_speed, wind_dir, KCS, DT, substeps), None
+
+        state, _ = jax.lax.scan(body, state, jnp.arange(steps, dtype=jnp.float32))
+        return state
+
+    return run
+
+
+def bench_sim(ships: int, steps: int, substeps: int | None = None, devices: int | None = None,
+              repeats: int = 3) -> dict:
+    """Ship-steps per second of ``ships`` ships x ``steps`` steps (float32, one jitted scan).
+
+    Ships start in straight running at design speed with varied headings, a per-ship wind
+    (speed 0..1 U_des, any direction) and a per-ship sinusoidal +-35 deg rudder command. The ship
+    axis is sharded over the first ``devices`` of ``jax.devices()`` (default: all) and padded to a
+    multiple of it (padding ships are not counted). State buffers are donated; compile time is
+    measured separately (``lower().compile()``); the run time is the best of ``repeats`` calls.
+    """
+    ships = _positive_int("ships", ships)
+    steps = _positive_int("steps", steps)
+    repeats = _positive_int("repeats", repeats)
+    substeps = DEFAULT_SUBSTEPS if substeps is None else _positive_int("substeps", substeps)
+    available = jax.devices()
+    n_dev = len(available) if devices is None else _positive_int("devices", devices)
+    if n_dev > len(available):
+        raise ValueError(f"devices = {n_dev} but only {len(available)} {available[0].platform} device(s) "
+                         f"are available")
+    devs = available[:n_dev]
+    padded = -(-ships // n_dev) * n_dev
+
+    mesh = Mesh(np.array(devs), ("ships",))
+    shard = NamedSharding(mesh, PartitionSpec("ships"))
+    rng = np.random.default_rng(0)
+    f32 = np.float32
+    zeros = np.zeros(padded, f32)
+    host_state = (np.ones(padded, f32), zeros, zeros, zeros, zeros,
+                  rng.uniform(-math.pi, math.pi, padded).astype(f32), zeros)
+    phase = rng.uniform(0.0, 2.0 * math.pi, padded).astype(f32)
+    wind_speed = rng.uniform(0.0, 1.0, padded).astype(f32)
+    wind_dir = rng.uniform(-math.pi, math.pi, padded).astype(f32)
+
+    def put(a):
+        return jax.device_put(a, shard)
+
+    state = tuple(put(a) for a in host_state)
+    args = tuple(put(a) for a in (phase, wind_speed, wind_dir))
+    # shard_map: every device runs the whole scan on its own ships, so the sub-step while-loop's
+    # "all ships done?" test is local and a step needs no cross-device communication.
+    spec = PartitionSpec("ships")
+    local = jax.shard_map(_rollout_fn(steps, substeps), mesh=mesh, in_specs=(spec, spec, spec, spec),
+                          out_specs=spec)
+    run = jax.jit(local, in_shardings=(shard, shard, shard, shard), out_shardings=shard, donate_argnums=0)
+    t0 = time.perf_counter()
+    compiled = run.lower(state, *args).compile()
+    compile_s = time.perf_counter() - t0
+
+    state = jax.block_until_ready(compiled(state, *args))  # warm-up (first-run allocations)
+    times, cpu_times = [], []
+    load_before = _loadavg()
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        state = jax.block_until_ready(compiled(state, *args))  # donated: the ships keep sailing
+        times.append(time.perf_counter() - t0)
+        cpu_times.append(time.process_time() - c0)
+    final = np.stack([np.asarray(a)[:ships] for a in state])
+    best = min(times)
+    return {
+        "ship_steps_per_s": ships * steps / best,
+        "ships": ships,
+        "padded_ships": padded,
+        "steps": steps,
+        "substeps": substeps,
+        "devices": n_dev,
+        "devices_available": len(available),
+        "compile_s": compile_s,
+        "best_s": best,
+        "times_s": times,
+        # Context for a shared machine: CPU-seconds of this process per run (all its threads) and
+        # the 1-minute load average before the timed runs; wall time is what the rate uses.
+        "ship_steps_per_cpu_s": ships * steps / min(cpu_times),
+        "cpu_s": cpu_times,
+        "loadavg_1min": load_before,
+        "repeats": repeats,
+        "platform": devs[0].platform,
+        "dtype": str(final.dtype),
+        "cores": os.cpu_count(),
+        "finite": bool(np.all(np.isfinite(final))),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "jax_version": jax.__version__,
+    }
+
+
+def _loadavg():
+    try:
+        return os.getloadavg()[0]
+    except OSError:
+        return None
+
+
+def _scipy_rhs(vessel=KCS):
+    """Pure-Python float64 ``f(t, s, delta_c, wind_speed, wind_dir)`` of the 7-state model."""
+    p = vessel
+    k = {name: float(val) for name, val in derive(vessel)._asdict().items()}
+    kp_J = k["kp_J"]
+    xp_scale, gain, rate, air = k["xp_scale"], k["rudder_gain"], k["rudder_rate"], k["air"]
+    inv_m11, m, mxG = k["inv_m11"], k["m"], k["mxG"]
+    M22, M23, M33 = k["Minv22"], k["Minv23"], k["Minv33"]
+    atan2, sin, cos, sqrt = math.atan2, math.sin, math.cos, math.sqrt
+
+    def f(_t, s, delta_c, ws, wd):
+        u, v, r, _x, _y, psi, delta = s
+        beta = atan2(-v, u)
+        XH = p.X0 * u * u + p.Xbb * beta**2 + p.Xbr_my * beta * r + p.Xrr * r * r + p.Xbbbb * beta**4
+        YH = (p.Yb * beta + p.Yr_mx * r + p.Ybbb * beta**3 + p.Ybbr * beta**2 * r + p.Ybrr * beta * r * r
+              + p.Yrrr * r**3)
+        NH = (p.Nb * beta + p.Nr * r + p.Nbbb * beta**3 + p.Nbbr * beta**2 * r + p.Nbrr * beta * r * r
+              + p.Nrrr * r**3)
+        J = kp_J * u
+        KT = p.kt0 + p.kt1 * J + p.kt2 * J * J
+        uR = p.eps * p.one_minus_wP * u * sqrt(
+            p.eta * (1.0 + p.kappa * (sqrt(1.0 + 8.0 * KT / (math.pi * J * J)) - 1.0)) ** 2 + 1.0 - p.eta)
+        vR = (p.gammaR_pos if beta - p.xP * r > 0 else p.gammaR_neg) * (v + p.lR * r)
+        FN = gain * (uR * uR + vR * vR) * sin(delta - atan2(-vR, uR))
+        X = XH + xp_scale * KT - p.one_minus_tR * FN * sin(delta) + m * v * r + mxG * r * r
+        Y = YH - (1.0 + p.aH) * FN * cos(delta) - m * u * r
+        N = NH - (p.xR + p.aH * p.xH) * FN * cos(delta) - mxG * u * r
+        if ws > 0.0:
+            urw, vrw = u - ws * cos(wd - psi), v - ws * sin(wd - psi)
+            q = air * (urw * urw + vrw * vrw)
+            g = atan2(-vrw, -urw)
+            X += cos(g) * p.Ax * q
+            Y += sin(g) * p.Ay * q
+            N += 0.5 * sin(g) * p.Ay * p.L_oa * q
+        dd = min(max((delta_c - delta) / p.T_rudder, -rate), rate)
+        return [X * inv_m11, M22 * Y + M23 * N, M23 * Y + M33 * N,
+                u * cos(psi) - v * sin(psi), u * sin(psi) + v * cos(psi), r, dd]
+
+    return f
+
+
+def bench_scipy(steps: int = 200, method: str = "RK45", rtol: float = 1e-6, atol: float = 1e-9) -> dict:
+    """Ship-steps per second of one ship simulated with scipy ``solve_ivp`` (float64).
+
+    The same model with the rudder as a seventh ODE state, one ``solve_ivp`` per 0.3 step with the
+    command held (restarted at every step, as a per-step Python environment does), the same
+    sinusoidal rudder command and a wind of 0.5 U_des as :func:`bench_sim`.
+    """
+    from scipy.integrate import solve_ivp
+
+    steps = _positive_int("steps", steps)
+    f = _scipy_rhs()
+    s = [1.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0]
+    phase, ws, wd = 1.0, 0.5, 2.0
+    t0 = time.perf_counter()
+    for k in range(steps):
+        dc = MAX_RUDDER * math.sin(RUDDER_OMEGA * k + phase)
+        sol = solve_ivp(f, (0.0, DT), s, method=method, rtol=rtol, atol=atol, args=(dc, ws, wd))
+        s = list(sol.y[:, -1])
+    elapsed = time.perf_counter() - t0
+    return {"ship_steps_per_s": steps / elapsed, "steps": steps, "method": method, "rtol": rtol,
+            "atol": atol, "elapsed_s": elapsed, "finite": bool(np.all(np.isfinite(s)))}
+
+
+def cli_bench_sim(args) -> int:
+    """``maritime-jax bench sim``: run :func:`bench_sim` (+ a short scipy baseline) and print it."""
+    from maritime_jax.cli import CLIError
+
+    configure_host()
+    try:
+        result = bench_sim(args.ships, args.steps, substeps=args.substeps, devices=args.devices,
+                           repeats=args.repeats)
+    except ValueError as e:
+        raise CLIError(f"bench sim: {e}") from None
+    scipy = bench_scipy(steps=100)
+    result["scipy_ship_steps_per_s"] = scipy["ship_steps_per_s"]
+    result["scipy_method"] = f"solve_ivp {scipy['method']} rtol={scipy['rtol']:g} atol={scipy['atol']:g}"
+    result["speedup_vs_scipy"] = result["ship_steps_per_s"] / scipy["ship_steps_per_s"]
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{result['ship_steps_per_s'] / 1e6:.2f} M ship-steps/s ({result['ships']} ships x "
+              f"{result['steps']} steps, substeps {result['substeps']}, {result['devices']} "
+              f"{result['platform']} device(s), compile {result['compile_s']:.2f} s); "
+              f"{result['speedup_vs_scipy']:.0f}x scipy {scipy['method']} "
+              f"({scipy['ship_steps_per_s']:.0f} ship-steps/s)")
+    return 0

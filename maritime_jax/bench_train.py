@@ -1,0 +1,128 @@
+"""Training and sweep throughput benchmarks: ``maritime-jax bench train`` and ``maritime-jax bench sweep``.
+
+- :func:`bench_train` times one training run exactly as ``maritime-jax train`` runs it
+  (:func:`maritime_jax.experiment.run_training`, in memory, no progress bar): wall, compile and run
+  time, environment steps and gradient updates per second of run time. Default: the paper protocol.
+- :func:`bench_sweep` times :func:`maritime_jax.sweep.run_sweep` for K = 1, 2, 4, 8, 16 seeds of one
+  config (no evaluation): wall, compile and run time and members per second for each K.
+
+``--episodes N`` without ``--pd-episodes`` keeps the paper's expert share: ``pd_episodes =
+round(0.4 N)`` (2000 of 5000). Both report the threads (CPU affinity), devices, ``XLA_FLAGS`` and the
+load average, since timings on a shared machine are only comparable at low load.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+
+DEFAULT_MEMBERS = (1, 2, 4, 8, 16)
+DEFAULT_SWEEP_EPISODES = 500
+
+
+def _env_info() -> dict:
+    import jax
+
+    return {
+        "threads": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "cpu_count": os.cpu_count(),
+        "devices": [str(d) for d in jax.devices()],
+        "device_count": jax.device_count(),
+        "platform": jax.devices()[0].platform,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "load_average": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None,
+        "machine": platform.machine(),
+        "jax": jax.__version__,
+    }
+
+
+def scaled_config(config, episodes_given: bool, pd_given: bool):
+    """Keep the paper's 2:5 expert share when only ``episodes`` was changed."""
+    if episodes_given and not pd_given:
+        return config.replace(pd_episodes=min(config.episodes, round(0.4 * config.episodes)))
+    return config
+
+
+def bench_train(config) -> dict:
+    """One in-memory training run of ``config`` (as ``maritime-jax train``), timed."""
+    from maritime_jax.experiment import run_training
+
+    load0 = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    ts, s = run_training(config, None, progress=False)
+    out = {k: s[k] for k in ("wall_s", "compile_s", "run_s", "env_steps_per_s", "updates_per_s", "episodes",
+                             "env_steps", "updates", "success_rate_last_500")}
+    out.update(_env_info())
+    out["load_average_start"] = load0
+    out["config"] = config.to_dict()
+    return out
+
+
+def bench_sweep(config, members=DEFAULT_MEMBERS, devices=None, vmap_width=None) -> dict:
+    """:func:`sweep.run_sweep` of K seeds of ``config`` for each K in ``members`` (no evaluation)."""
+    from maritime_jax import sweep
+
+    rows = []
+    for k in members:
+        load0 = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+        t0 = time.perf_counter()
+        r = sweep.run_sweep(config, int(k), None, None, eval_paths=(), devices=devices, vmap_width=vmap_width,
+                            progress=False, log=lambda *a: None)
+        wall = time.perf_counter() - t0
+        s = r.summary
+        rows.append({"members": int(k), "wall_s": round(wall, 3), "compile_s": s["compile_s"], "run_s": s["run_s"],
+                     "members_per_s": round(k / wall, 5), "members_per_run_s": round(k / s["run_s"], 5),
+                     "env_steps_per_s": s["env_steps_per_s"], "updates_per_s": s["updates_per_s"],
+                     "env_steps": sum(m["env_steps"] for m in s["member_results"]),
+                     "updates": sum(m["updates"] for m in s["member_results"]),
+                     "padded_members": s["groups"][0]["padded_members"], "vmap_width": s["groups"][0]["vmap_width"],
+                     "load_average_start": load0,
+                     "load_average_end": list(os.getloadavg()) if hasattr(os, "getloadavg") else None})
+    out = {"runs": rows, "episodes": config.episodes, "pd_episodes": config.pd_episodes}
+    out.update(_env_info())
+    out["config"] = config.to_dict()
+    return out
+
+
+def _config(args):
+    from maritime_jax.cli import config_from_args
+
+    ep, pd = getattr(args, "cfg_episodes", None), getattr(args, "cfg_pd_episodes", None)
+    if ep is not None and pd is None:
+        try:
+            n = int(ep)
+        except ValueError:
+            pass  # config_from_args reports it
+        else:
+            args.cfg_pd_episodes = str(max(0, min(n, round(0.4 * n))))
+    return config_from_args(args)
+
+
+def cli_bench_train(args) -> int:
+    """Handler of ``maritime-jax bench train``."""
+    res = bench_train(_config(args))
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(" ".join(f"{k}={res[k]}" for k in ("episodes", "env_steps", "updates", "wall_s", "compile_s",
+                                                   "env_steps_per_s", "updates_per_s", "threads")))
+    return 0
+
+
+def cli_bench_sweep(args) -> int:
+    """Handler of ``maritime-jax bench sweep``."""
+    from maritime_jax import sweep
+
+    if getattr(args, "cfg_episodes", None) is None:
+        args.cfg_episodes = str(DEFAULT_SWEEP_EPISODES)
+    cfg = _config(args)
+    sweep.setup_cpu_devices(args.devices)
+    devices = sweep.select_devices(args.devices)
+    res = bench_sweep(cfg, args.members or DEFAULT_MEMBERS, devices=devices, vmap_width=args.vmap_width)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        for r in res["runs"]:
+            print(" ".join(f"{k}={r[k]}" for k in ("members", "wall_s", "compile_s", "run_s", "members_per_s")))
+    return 0

@@ -1,0 +1,263 @@
+"""Sweeps (maritime_jax.sweep): grid parsing, member == single run, sharded == unsharded, CLI files.
+
+Tiny configs (6 episodes, 3 expert, 2000-row buffer, batch 32) keep this to one compilation of the
+sweep program and one of the single run in this process, plus a 2-device sweep in a subprocess that
+runs concurrently (XLA fixes the host device count when it starts, so it needs its own process); that
+one also chunks per episode and compacts its batch from 4 to 2 members halfway.
+
+Tolerances. A sweep member runs the same operations as the single run, but vmapped: every matmul
+becomes a batched dot_general that XLA:CPU may tile and accumulate in a different order, so single
+ops can differ by an ulp. Everything discrete must still be identical (episode outcomes, lengths,
+counts, behaviour, env steps, update and buffer counts, RNG key): it is, since no decision in six
+episodes sits within rounding of its threshold. Continuous values drift apart through ~75 Adam
+updates (Adam divides by sqrt(v), so where a gradient is ~0 rounding moves its step) and, more, through
+the Q filter of the expert-cloning term (``bc_weight``): a sample whose Q(s, a_expert) and Q(s, pi(s))
+are within rounding of each other can switch the filter, a step change in the actor's gradient. The
+learner's trajectories then inherit the actor's differences. Measured: without the filter (bc_weight
+0) ~1e-4 on parameters and buffer rows; with it (the default) up to ~3e-3 on parameters of scale
+~1, ~1.4e-2 (L) on buffer observations, ~6e-4 relative on the logged actor loss. The tolerances
+below are ~3-4x those; a real change (another seed, a different gamma) moves them by O(0.1-1).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from maritime_jax import sweep
+from maritime_jax.config import TRACED_FIELDS, TrainConfig
+
+TINY = dict(episodes=6, pd_episodes=3, buffer_size=2000, batch_size=32, num_envs=1)
+GRID = {"gamma": (0.95, 0.9)}
+SEEDS = 2
+DISCRETE = ("success", "length", "expert", "env_steps", "done")
+PARAM_ATOL = 1e-2  # measured up to ~3e-3 (see module docstring)
+
+_SHARDED = r"""
+import json, sys
+import numpy as np
+import jax
+from maritime_jax import sweep
+from maritime_jax.config import TrainConfig
+assert jax.device_count() == 2, jax.devices()
+# chunk_episodes=1: members finish in different chunks, so "always" compacts 4 -> 2 members once half
+# are done (one more compilation); neither chunking nor compaction may change any result.
+r = sweep.run_sweep(TrainConfig(**json.loads(sys.argv[2]), chunk_episodes=1), int(sys.argv[3]),
+                    {k: tuple(v) for k, v in json.loads(sys.argv[4]).items()}, eval_paths=(), progress=False,
+                    compact="always", log=lambda *a: None)
+g = r.summary["groups"][0]
+assert r.summary["device_count"] == 2 and g["padded_members"] == 4, g
+assert [c["padded_members"] for c in g["compactions"]] == [2], g
+np.savez(sys.argv[1], logs=np.stack(r.logs), actors=np.stack(r.actors),
+         counts=np.array([[m["env_steps"], m["updates"]] for m in r.summary["member_results"]]))
+"""
+
+
+@pytest.fixture(scope="module")
+def sharded(tmp_path_factory):
+    """A 2-device sweep in a subprocess, started at once so it runs beside the in-process tests."""
+    out = str(tmp_path_factory.mktemp("sharded") / "sharded.npz")
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    proc = subprocess.Popen([sys.executable, "-c", _SHARDED, out, json.dumps(TINY), str(SEEDS),
+                             json.dumps({k: list(v) for k, v in GRID.items()})],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    yield proc, out
+    if proc.poll() is None:
+        proc.kill()
+
+
+@pytest.fixture(scope="module")
+def one_device():
+    import jax
+
+    return [jax.devices()[0]]
+
+
+@pytest.fixture(scope="module")
+def swept(one_device):
+    return sweep.run_sweep(TrainConfig(**TINY), SEEDS, GRID, eval_paths=(), devices=one_device, progress=False,
+                           keep_states=True, log=lambda *a: None)
+
+
+# ----------------------------------------------------------------------------- grid (no compilation)
+
+
+def test_parse_grid_and_members(sharded):
+    g = sweep.parse_grid(["gamma=0.9,0.95", "pd-episodes=0,3", "actor_hidden=64x64,32", "critic_loss=mse,huber",
+                          "episode_end_update=true,false"])
+    assert g == {"gamma": (0.9, 0.95), "pd_episodes": (0, 3), "actor_hidden": ((64, 64), (32,)),
+                 "critic_loss": ("mse", "huber"), "episode_end_update": (True, False)}
+    base = TrainConfig(**TINY)
+    ms = sweep.make_members(base, 3, {"gamma": (0.9, 0.95), "pd_episodes": (0, 3)})
+    assert len(ms) == 12 and [m.index for m in ms] == list(range(12))
+    assert [m.seed for m in ms[:4]] == [base.seed, base.seed + 1, base.seed + 2, base.seed]
+    assert ms[4].values == {"gamma": 0.9, "pd_episodes": 3} and ms[4].config.pd_episodes == 3
+    assert ms[4].label == "gamma=0.9, pd_episodes=3"
+    # Traced fields only: one compiled group; a static field splits the grid into groups.
+    assert len(sweep.group_members(ms)) == 1
+    ms2 = sweep.make_members(base, 2, {"batch_size": (32, 64), "tau": (0.01, 0.02)})
+    groups = sweep.group_members(ms2)
+    assert [[m.config.batch_size for m in g] for g in groups] == [[32] * 4, [64] * 4]
+    assert set(sweep.STATIC_FIELDS).isdisjoint(TRACED_FIELDS)
+    hp = sweep.stack_hyperparams([m.config for m in ms])
+    assert hp.gamma.shape == (12,) and hp.gamma.dtype == np.float32 and hp.pd_episodes.dtype == np.int32
+
+
+@pytest.mark.parametrize("item, needle", [
+    ("nope=1", "unknown config field 'nope'; valid fields: traced"),
+    ("gamma", "expects FIELD=v1,v2"),
+    ("gamma=0.9,,0.8", "empty value"),
+    ("gamma=", "empty value"),
+    ("gamma=abc", "gamma expects float"),
+    ("episodes=1.5", "episodes expects int"),
+    ("seed=1,2", "cannot be swept"),
+    ("gamma=0.9,0.9", "repeated value"),
+])
+def test_parse_grid_errors(item, needle):
+    with pytest.raises(sweep.SweepError, match=None) as e:
+        sweep.parse_grid([item])
+    assert needle in str(e.value)
+    if "unknown" in needle:
+        assert "pd_episodes" in str(e.value) and "batch_size" in str(e.value)
+
+
+def test_grid_errors_more():
+    with pytest.raises(sweep.SweepError, match="given twice"):
+        sweep.parse_grid(["gamma=0.9", "gamma=0.8"])
+    with pytest.raises(sweep.SweepError, match=r"pd_episodes=9: pd_episodes \(9\) must not exceed"):
+        sweep.make_members(TrainConfig(**TINY), 1, {"pd_episodes": (0, 9)})
+    with pytest.raises(sweep.SweepError, match="gamma must be in"):
+        sweep.make_members(TrainConfig(**TINY), 1, {"gamma": (1.5,)})
+
+
+def test_cli_bad_grid_is_one_line(tmp_path, capsys):
+    from maritime_jax import cli
+
+    for argv, needle in ((["--set", "nope=1"], "valid fields:"), (["--set", "kp=x"], "kp expects float"),
+                         (["--seeds", "0"], "positive integer"), (["--eval-path", "moon"], "valid paths")):
+        rc = cli.main(["sweep", "--out", str(tmp_path / "s"), *argv])
+        err = capsys.readouterr().err
+        assert rc == 2 and needle in err and err.count("\n") == 1, err
+    assert not (tmp_path / "s").exists()
+
+
+# ----------------------------------------------------------------------------- numerics
+
+
+def _compare(log_a, log_b, what):
+    from maritime_jax.train import LOG_FIELDS
+
+    for f in DISCRETE:
+        i = LOG_FIELDS.index(f)
+        np.testing.assert_array_equal(log_a[:, i], log_b[:, i], err_msg=f"{what}: {f}")
+    for f in ("return", "critic_loss", "actor_loss"):
+        i = LOG_FIELDS.index(f)
+        np.testing.assert_allclose(log_a[:, i], log_b[:, i], rtol=2e-3, atol=1e-5, err_msg=f"{what}: {f}")
+
+
+def test_member_equals_single_run(swept):
+    import jax
+    import jax.numpy as jnp
+
+    from maritime_jax import config as config_mod
+    from maritime_jax.experiment import compile_run
+
+    assert swept.summary["compiled_groups"] == 1 and swept.summary["members"] == 4
+    comp = None
+    for m in swept.members:
+        hp = config_mod.hyperparams(m.config)
+        if comp is None:  # one compilation serves every member: gamma is traced
+            comp = compile_run(m.config, hp)
+        ts = comp.init(jax.random.PRNGKey(m.seed), hp)
+        while int(ts.completed) < m.config.episodes:
+            ts = comp.run_blocks(ts, hp, jnp.int32(1000))
+        single = jax.device_get(ts)
+        member = swept.states[m.index]
+        _compare(np.asarray(single.log), np.asarray(member.log), f"member {m.index}")
+        for name in ("completed", "env_steps", "next_episode", "credit"):
+            assert int(getattr(single, name)) == int(getattr(member, name)), name
+        assert int(single.agent.updates) == int(member.agent.updates)
+        assert int(single.buffer.size) == int(member.buffer.size)
+        np.testing.assert_array_equal(np.asarray(single.key), np.asarray(member.key))
+        np.testing.assert_array_equal(np.asarray(single.ships.episode), np.asarray(member.ships.episode))
+        for name in ("actor", "critic", "target_actor", "target_critic"):
+            np.testing.assert_allclose(getattr(single.agent, name), getattr(member.agent, name), rtol=0,
+                                       atol=PARAM_ATOL, err_msg=name)
+        np.testing.assert_allclose(single.buffer.data, member.buffer.data, rtol=0, atol=5e-2)
+        np.testing.assert_array_equal(swept.actors[m.index], member.agent.actor)
+
+
+def test_sharded_equals_unsharded(swept, sharded):
+    proc, out = sharded
+    try:
+        stdout, stderr = proc.communicate(timeout=240)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("2-device sweep subprocess timed out")
+    assert proc.returncode == 0, stderr[-3000:]
+    z = np.load(out)
+    for m in swept.members:
+        _compare(np.asarray(swept.logs[m.index]), z["logs"][m.index], f"member {m.index} sharded")
+        np.testing.assert_allclose(swept.actors[m.index], z["actors"][m.index], rtol=0, atol=PARAM_ATOL)
+        row = swept.summary["member_results"][m.index]
+        assert [row["env_steps"], row["updates"]] == list(z["counts"][m.index])
+
+
+# ----------------------------------------------------------------------------- CLI files
+
+
+def test_cli_writes_sweep_files(tmp_path, swept, capsys):
+    import csv
+
+    from maritime_jax import cli, evaluate
+
+    out = tmp_path / "sweep"
+    flags = [f"--{k.replace('_', '-')}={v}" for k, v in TINY.items()]
+    rc = cli.main(["sweep", "--out", str(out), "--seeds", str(SEEDS), "--set", "gamma=0.95,0.9",
+                   "--eval-path", "eight-bottom-first", "--quiet", "--devices", "1", *flags])
+    printed = capsys.readouterr().out
+    assert rc == 0
+    assert "gamma=0.95: n=2" in printed and "d_RMSE eight-bottom-first" in printed
+    for name in sweep.SWEEP_FILES:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert len(rows) == 4 * TINY["episodes"]
+    assert {r["member"] for r in rows} == {"0", "1", "2", "3"} and {r["gamma"] for r in rows} == {"0.95", "0.9"}
+    # Same compiled program and chunking as the in-memory sweep: identical episode logs.
+    for m in swept.members:
+        ret = [float(r["return"]) for r in rows if r["member"] == str(m.index)]
+        np.testing.assert_allclose(ret, swept.logs[m.index][:, 0], rtol=1e-5)
+
+    s = json.load(open(out / "summary.json"))
+    assert s["members"] == 4 and s["compiled_groups"] == 1 and s["device_count"] == 1
+    assert s["eval_paths"] == ["eight-bottom-first"]
+    for key in ("wall_s", "compile_s", "run_s", "reach_95_last_500", "by_value", "grouping"):
+        assert key in s
+    r0 = s["member_results"][0]
+    for key in ("success_rate_last_500", "success_rate_all", "episodes", "env_steps", "updates", "config"):
+        assert key in r0
+    assert r0["episodes"] == TINY["episodes"] and r0["config"]["gamma"] == 0.95
+    assert set(r0["eval"]["eight-bottom-first"]) >= {"d_rmse", "reached_fraction"}
+    bv = {e["label"]: e for e in s["by_value"]}
+    assert set(bv) == {"gamma=0.95", "gamma=0.9"} and bv["gamma=0.9"]["members"] == [2, 3]
+    assert set(bv["gamma=0.9"]["eval"]["eight-bottom-first"]["d_rmse"]) == {"mean", "std", "n"}
+
+    srows = list(csv.DictReader(open(out / "summary.csv")))
+    assert len(srows) == 4 and "d_rmse[eight-bottom-first]" in srows[0] and srows[3]["cfg.gamma"] == "0.9"
+
+    # The saved actor of a member re-evaluates to the recorded d_RMSE.
+    apply, params = sweep.load_member_policy(str(out), 3)
+    np.testing.assert_array_equal(np.asarray(params), swept.actors[3])
+    res = evaluate.run_cases(evaluate.rl_controller(apply), params, evaluate.make_cases(["eight-bottom-first"]))
+    d = s["member_results"][3]["eval"]["eight-bottom-first"]["d_rmse"]
+    np.testing.assert_allclose(float(res.d_rmse[0]), d, rtol=1e-5)
+
+    # A second sweep into the same directory needs --overwrite.
+    rc = cli.main(["sweep", "--out", str(out), "--quiet", *flags])
+    assert rc == 2 and "--overwrite" in capsys.readouterr().err
