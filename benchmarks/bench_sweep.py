@@ -11,7 +11,8 @@ Default 500 episodes (200 expert): the scaling, not the full protocol, which ``m
 itself measures (see the README). ``--quick``: 200 episodes, members 1 4 16.
 
 ``--profile`` instead answers "what dominates under vmap": on one core (each case in its own
-process), CPU milliseconds per member and block, from the state after 300 blocks, for the single run
+process), CPU milliseconds per member and block, from the state after 300 blocks (``--profile-from``),
+for the single run
 and for M members vmapped on one device, with the default config, with ``episode_end_update=false``
 (a fixed one update per block, so no member waits for another's extra update) and with no updates at
 all (environment only). Writes ``benchmarks/results/sweep_profile.json``.
@@ -37,7 +38,7 @@ import numpy as np, jax, jax.numpy as jnp
 from maritime_jax import sweep, config as C
 from maritime_jax.config import TrainConfig
 from maritime_jax.train import make_train
-M, blocks, over = int(sys.argv[1]), int(sys.argv[2]), json.loads(sys.argv[3])
+M, blocks, over, warm = int(sys.argv[1]), int(sys.argv[2]), json.loads(sys.argv[3]), int(sys.argv[4])
 cfg = TrainConfig(**over)
 if M == 0:
     init, run_blocks, _ = make_train(cfg)
@@ -50,12 +51,13 @@ else:
     hp = r.put(sweep.stack_hyperparams([m.config for m in ms]))
     ts = r.init(r.put(sweep.member_keys([m.seed for m in ms])), hp)
     f, n = r.run, M
-ts = jax.block_until_ready(f(ts, hp, jnp.int32(300)))
+ts = jax.block_until_ready(f(ts, hp, jnp.int32(warm)))
 u0 = int(np.sum(ts.agent.updates))
 c0, t0 = time.process_time(), time.perf_counter()
 ts = jax.block_until_ready(f(ts, hp, jnp.int32(blocks)))
 c, t = time.process_time() - c0, time.perf_counter() - t0
-print(json.dumps({"members": n, "vmapped": M > 0, "overrides": over, "blocks": blocks,
+print(json.dumps({"members": n, "vmapped": M > 0, "overrides": over, "blocks": blocks, "from_block": warm,
+                  "episodes_done_mean": float(np.mean(ts.completed)),
                   "cpu_ms_per_member_block": round(1e3 * c / blocks / n, 4),
                   "wall_ms_per_block": round(1e3 * t / blocks, 4),
                   "updates_per_member_block": round((int(np.sum(ts.agent.updates)) - u0) / blocks / n, 4),
@@ -63,7 +65,7 @@ print(json.dumps({"members": n, "vmapped": M > 0, "overrides": over, "blocks": b
 """
 
 
-def profile(members=(8,), blocks=1000, out_dir=os.path.join(HERE, "results")) -> dict:
+def profile(members=(8,), blocks=1000, warm=300, out_dir=os.path.join(HERE, "results")) -> dict:
     import subprocess
 
     cases = {"default": {}, "episode_end_update=false": {"episode_end_update": False},
@@ -71,7 +73,7 @@ def profile(members=(8,), blocks=1000, out_dir=os.path.join(HERE, "results")) ->
     rows = []
     for label, over in cases.items():
         for m in (0, *members):
-            p = subprocess.run([sys.executable, "-c", _PROFILE, str(m), str(blocks), json.dumps(over)],
+            p = subprocess.run([sys.executable, "-c", _PROFILE, str(m), str(blocks), json.dumps(over), str(warm)],
                                capture_output=True, text=True, cwd=os.path.dirname(HERE))
             if p.returncode != 0:
                 raise SystemExit(p.stderr[-2000:])
@@ -82,7 +84,7 @@ def profile(members=(8,), blocks=1000, out_dir=os.path.join(HERE, "results")) ->
                   f"{r['updates_per_member_block']:.3f} updates per member-block, load {r['load_average'][0]:.2f}",
                   flush=True)
     os.makedirs(out_dir, exist_ok=True)
-    path = os.path.join(out_dir, "sweep_profile.json")
+    path = os.path.join(out_dir, "sweep_profile.json" if warm == 300 else f"sweep_profile_from{warm}.json")
     with open(path, "w") as f:
         json.dump({"rows": rows}, f, indent=2)
     print(f"wrote {path}")
@@ -97,9 +99,12 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out-dir", default=os.path.join(HERE, "results"))
     ap.add_argument("--profile", action="store_true", help="CPU cost per member-block breakdown (see above)")
+    ap.add_argument("--profile-from", type=int, default=300, metavar="BLOCKS",
+                    help="--profile: measure from the state after this many blocks (default 300: expert phase; "
+                         "25000 is in the learner phase)")
     a = ap.parse_args(argv)
     if a.profile:
-        profile(members=tuple(m for m in (a.members or [8]) if m > 1), out_dir=a.out_dir)
+        profile(members=tuple(m for m in (a.members or [8]) if m > 1), warm=a.profile_from, out_dir=a.out_dir)
         return 0
     a.members = a.members or [1, 2, 4, 8, 16]
     if a.quick:

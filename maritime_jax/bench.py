@@ -7,14 +7,18 @@ ship-steps per second. :func:`bench_scipy` times the same model for one ship wit
 ``solve_ivp`` (one fresh solve per step, the way a per-step Python simulator runs it).
 
 Host-device setup (decided here, documented in ``benchmarks/README.md``): XLA's CPU backend is one
-device that runs each loop fusion on one core, so to use every core the ship axis is sharded over
-``os.cpu_count()`` host devices. The device count and XLA flags are fixed when JAX initialises its
+device by default, which can only use several cores by splitting each loop fusion into parallel tasks
+(a fork/join per kernel, a loss at a few thousand ships); instead the ship axis is sharded over
+``os.cpu_count()`` host devices, one per core, with no communication between them. The device count and XLA flags are fixed when JAX initialises its
 backend, so :func:`configure_host` must run before any JAX computation; the CLI handler and
 ``benchmarks/bench_sim.py`` call it first thing. It requests ``os.cpu_count()`` CPU devices
-(``jax_num_cpu_devices``) and, on AVX-512 CPUs, adds ``--xla_cpu_prefer_vector_width=512`` to
-``XLA_FLAGS`` (~12 % faster here) -- unless the backend is already initialised or the user already
-chose (``XLA_FLAGS`` containing ``--xla_force_host_platform_device_count`` /
-``--xla_cpu_prefer_vector_width``, or ``MARITIME_JAX_BENCH_NO_HOST_SETUP=1``). Importing this module
+(``jax_num_cpu_devices``), adds ``--xla_cpu_prefer_vector_width=512`` on AVX-512 CPUs (~12 % faster
+here) and ``--xla_disable_hlo_passes=cpu-parallel-task-assigner`` to ``XLA_FLAGS``: with one device
+per core, XLA's splitting of a loop fusion into parallel tasks only adds fork/join and thread
+hand-offs (it cost up to 40 % at 4096 ships), and "1 device" then means one core. Nothing is changed
+if the backend is already initialised, where the user already chose (``XLA_FLAGS`` containing
+``--xla_force_host_platform_device_count`` / ``--xla_cpu_prefer_vector_width`` /
+``--xla_disable_hlo_passes``), or with ``MARITIME_JAX_BENCH_NO_HOST_SETUP=1``. Importing this module
 has no such side effect, so library users keep their own JAX configuration. The flags in effect are
 reported in the result (``xla_flags``, ``devices_available``).
 """
@@ -35,6 +39,7 @@ from maritime_jax.dynamics import DEFAULT_SUBSTEPS, DT, KCS, MAX_RUDDER, derive,
 
 _FORCE_FLAG = "--xla_force_host_platform_device_count"
 _WIDTH_FLAG = "--xla_cpu_prefer_vector_width"
+_DISABLE_PASSES_FLAG = "--xla_disable_hlo_passes"
 
 
 def _cpu_has_avx512() -> bool:
@@ -51,9 +56,9 @@ def _cpu_has_avx512() -> bool:
 def configure_host() -> dict:
     """Request one CPU device per core and 512-bit vectors before JAX's backend starts (module doc).
 
-    Returns what it changed: ``{"num_cpu_devices": int | None, "vector_width": 512 | None}``.
+    Returns what it changed: ``{"num_cpu_devices", "vector_width", "parallel_task_assigner"}``.
     """
-    done = {"num_cpu_devices": None, "vector_width": None}
+    done = {"num_cpu_devices": None, "vector_width": None, "parallel_task_assigner": None}
     if os.environ.get("MARITIME_JAX_BENCH_NO_HOST_SETUP") == "1":
         return done
     from jax._src import xla_bridge
@@ -61,9 +66,15 @@ def configure_host() -> dict:
     if xla_bridge.backends_are_initialized():
         return done
     flags = os.environ.get("XLA_FLAGS", "")
+    extra = []
     if _WIDTH_FLAG not in flags and _cpu_has_avx512():
-        os.environ["XLA_FLAGS"] = f"{flags} {_WIDTH_FLAG}=512".strip()
+        extra.append(f"{_WIDTH_FLAG}=512")
         done["vector_width"] = 512
+    if _DISABLE_PASSES_FLAG not in flags:
+        extra.append(f"{_DISABLE_PASSES_FLAG}=cpu-parallel-task-assigner")
+        done["parallel_task_assigner"] = "disabled"
+    if extra:
+        os.environ["XLA_FLAGS"] = " ".join([flags, *extra]).strip()
     if _FORCE_FLAG not in flags and (os.cpu_count() or 1) > 1:
         jax.config.update("jax_num_cpu_devices", os.cpu_count())
         done["num_cpu_devices"] = os.cpu_count()
