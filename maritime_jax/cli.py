@@ -205,7 +205,11 @@ def _add_sweep(sub):
                    help="keep finished members in their batch (default on CPU: once at most half a batch is "
                         "unfinished and it pays for one more compilation, continue in a batch half the size)")
     p.add_argument("--distributed", action="store_true",
-                   help="call jax.distributed.initialize() first (also done when JAX_COORDINATOR_ADDRESS is set)")
+                   help="call jax.distributed.initialize() first (also done when JAX_COORDINATOR_ADDRESS is set); "
+                        "process count and id come from the cluster (SLURM, MPI, ...) or the two flags below")
+    p.add_argument("--num-processes", type=_positive_int, default=None, metavar="P",
+                   help="with --distributed: number of processes")
+    p.add_argument("--process-id", type=int, default=None, metavar="I", help="with --distributed: this process's id")
     _add_config_flags(p)
     p.set_defaults(handler="maritime_jax.sweep:cli_sweep")
 
@@ -231,8 +235,16 @@ def _add_bench_train_sweep(bsub):
 
 
 def limit_threads(n: int | None) -> None:
-    """Restrict this process to ``n`` CPU cores (before JAX starts its thread pools)."""
+    """Restrict this process to ``n`` CPU cores; a no-op once JAX's backend (its thread pools) exists.
+
+    Importing jax is fine (the parser does, through the config module): the pools start with the
+    first backend use, which is what this checks.
+    """
     if n is None or not hasattr(os, "sched_setaffinity"):
+        return
+    from jax._src import xla_bridge
+
+    if xla_bridge.backends_are_initialized():
         return
     cores = sorted(os.sched_getaffinity(0))
     if n < len(cores):
@@ -260,8 +272,7 @@ def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         threads = getattr(args, "threads", None) or getattr(args, "default_threads", None)
-        if "jax" not in sys.modules:  # too late once JAX has started its thread pools
-            limit_threads(threads)
+        limit_threads(threads)
         return int(_resolve(args.handler)(args) or 0)
     except CLIError as e:
         print(f"maritime-jax: error: {e}", file=sys.stderr)
