@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     ep = ["--episodes", str(a.episodes)]
     single = {}
     for t in (1, 2):
-        r = run_cli(["bench", "train", "--json", "--threads", str(t), *ep])
+        r = run_cli(["bench", "train", "--json", "--threads", str(t), *ep], cores=t)
         single[t] = r
         print(f"single run, {t} core(s): wall {r['wall_s']:.1f} s, run {r['run_s']:.1f} s, load {r['load_average']}",
               flush=True)

@@ -21,10 +21,18 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def run_cli(args: list[str]) -> dict:
-    """``python -m maritime_jax.cli ARGS`` in a fresh process; its last stdout line parsed as JSON."""
+def run_cli(args: list[str], cores: int | None = None) -> dict:
+    """``python -m maritime_jax.cli ARGS`` in a fresh process; its last stdout line parsed as JSON.
+
+    ``cores``: pin the process to that many cores before it starts (like ``taskset``), so the limit
+    holds whatever the CLI does with ``--threads``.
+    """
+    def pin():
+        if cores is not None and hasattr(os, "sched_setaffinity"):
+            os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[:cores]))
+
     out = subprocess.run([sys.executable, "-m", "maritime_jax.cli", *args], cwd=ROOT, capture_output=True,
-                         text=True, check=False)
+                         text=True, check=False, preexec_fn=pin)
     if out.returncode != 0:
         raise SystemExit(f"maritime-jax {' '.join(args)} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -40,7 +48,7 @@ def main(argv=None) -> int:
     results = []
     for t in a.threads:
         extra = ["--episodes", str(a.episodes)] if a.episodes else []
-        r = run_cli(["bench", "train", "--json", "--threads", str(t), *extra])
+        r = run_cli(["bench", "train", "--json", "--threads", str(t), *extra], cores=t)
         print(f"threads={t}: wall {r['wall_s']:.1f} s (compile {r['compile_s']:.1f} s), "
               f"{r['env_steps_per_s']:.0f} env steps/s, {r['updates_per_s']:.0f} updates/s, load {r['load_average']}",
               flush=True)

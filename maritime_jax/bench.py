@@ -91,17 +91,40 @@ def _positive_int(name, value):
     return int(value)
 
 
-def _rollout_fn(steps: int, substeps: int):
-    """``(state, phase, wind_speed, wind_dir) -> state`` after ``steps`` steps; all ``(n,)`` float32."""
+BLOCK = 4096
+"""Ships per cache block: larger local batches are stepped as a ``lax.map`` over blocks of this size."""
+
+
+def _rollout_fn(steps: int, substeps: int, block: int = BLOCK):
+    """``(state, phase, wind_speed, wind_dir) -> state`` after ``steps`` steps; all ``(n,)`` float32.
+
+    Every step advances all ``n`` ships; when ``n`` is a multiple of ``block`` larger than it, the step
+    runs as a ``lax.map`` over ``n // block`` blocks so that the sub-step loop's working set (~20
+    arrays of ``block`` floats) stays in the L2 cache, and a stiff ship only holds up its own block.
+    """
+
+    def step_block(s, k, phase, wind_speed, wind_dir):
+        # Per-ship sinusoidal full-scale rudder command: data dependent, so nothing is folded.
+        delta_c = MAX_RUDDER * jnp.sin(RUDDER_OMEGA * k + phase)
+        return step_soa(*s, delta_c, wind_speed, wind_dir, KCS, DT, substeps)
 
     def run(state, phase, wind_speed, wind_dir):
-        def body(s, k):
-            # Per-ship sinusoidal full-scale rudder command: data dependent, so nothing is folded.
-            delta_c = MAX_RUDDER * jnp.sin(RUDDER_OMEGA * k + phase)
-            return step_soa(*s, delta_c, wind_speed, wind_dir, KCS, DT, substeps), None
+        n = phase.shape[0]
+        if n > block and n % block == 0:
+            blocks = lambda a: a.reshape(n // block, block)  # noqa: E731
+            state = tuple(blocks(a) for a in state)
+            args = tuple(blocks(a) for a in (phase, wind_speed, wind_dir))
+
+            def body(s, k):
+                return jax.lax.map(lambda b: step_block(b[0], k, *b[1]), (s, args)), None
+        else:
+            args = (phase, wind_speed, wind_dir)
+
+            def body(s, k):
+                return step_block(s, k, *args), None
 
         state, _ = jax.lax.scan(body, state, jnp.arange(steps, dtype=jnp.float32))
-        return state
+        return tuple(a.reshape(n) for a in state)
 
     return run
 
@@ -113,7 +136,8 @@ def bench_sim(ships: int, steps: int, substeps: int | None = None, devices: int 
     Ships start in straight running at design speed with varied headings, a per-ship wind
     (speed 0..1 U_des, any direction) and a per-ship sinusoidal +-35 deg rudder command. The ship
     axis is sharded over the first ``devices`` of ``jax.devices()`` (default: all) and padded to a
-    multiple of it (padding ships are not counted). State buffers are donated; compile time is
+    multiple of it (padding ships are not counted); a device with more than :data:`BLOCK` ships steps
+    them in blocks (see :func:`_rollout_fn`). State buffers are donated; compile time is
     measured separately (``lower().compile()``); the run time is the best of ``repeats`` calls.
     """
     ships = _positive_int("ships", ships)

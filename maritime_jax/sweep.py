@@ -200,13 +200,22 @@ def member_keys(seeds: Sequence[int]) -> np.ndarray:
 # ----------------------------------------------------------------------------- devices
 
 
-def maybe_initialize_distributed(flag: bool = False) -> bool:
-    """``jax.distributed.initialize()`` when ``flag`` or ``JAX_COORDINATOR_ADDRESS`` is set."""
+def maybe_initialize_distributed(flag: bool = False, num_processes: int | None = None,
+                                 process_id: int | None = None) -> bool:
+    """``jax.distributed.initialize()`` when ``flag`` or ``JAX_COORDINATOR_ADDRESS`` is set.
+
+    JAX reads the coordinator from ``JAX_COORDINATOR_ADDRESS`` and detects the process count and id
+    on SLURM, Open MPI, MPICH, Kubernetes and TPU pods; ``num_processes``/``process_id`` give them by
+    hand. On CPU, cross-process gathers use JAX's gloo collectives (``jax_cpu_collectives_implementation``,
+    set here unless already chosen).
+    """
     if not (flag or os.environ.get("JAX_COORDINATOR_ADDRESS")):
         return False
     import jax
 
-    jax.distributed.initialize()
+    if jax.config.jax_cpu_collectives_implementation is None:
+        jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    jax.distributed.initialize(num_processes=num_processes, process_id=process_id)
     return True
 
 
@@ -243,16 +252,23 @@ def setup_cpu_devices(n: int | None = None) -> int | None:
 
 
 def select_devices(n: int | None = None):
-    """The first ``n`` of ``jax.devices()`` (all when None); ``SweepError`` if fewer exist."""
+    """The first ``n`` devices of every process (all of ``jax.devices()`` when None).
+
+    ``SweepError`` if a process has fewer. With one process: the first ``n`` of ``jax.devices()``.
+    """
     import jax
 
     devs = jax.devices()
     if n is None:
         return list(devs)
-    if n > len(devs):
-        raise SweepError(f"--devices {n}: only {len(devs)} device(s) available ({devs[0].platform}); "
-                         "on CPU the device count is fixed when JAX starts (XLA_FLAGS)")
-    return list(devs[:n])
+    out = []
+    for p in range(jax.process_count()):
+        local = [d for d in devs if d.process_index == p]
+        if n > len(local):
+            raise SweepError(f"--devices {n}: only {len(local)} device(s) available ({devs[0].platform}); "
+                             "on CPU the device count is fixed when JAX starts (XLA_FLAGS)")
+        out += local[:n]
+    return out
 
 
 def _to_host(x):
@@ -841,7 +857,7 @@ def cli_sweep(args) -> int:
         if p not in PATH_NAMES:
             raise CLIError(f"--eval-path: unknown path {p!r}; valid paths: {', '.join(PATH_NAMES)} (or none)")
     try:
-        maybe_initialize_distributed(args.distributed)
+        maybe_initialize_distributed(args.distributed, args.num_processes, args.process_id)
         setup_cpu_devices(args.devices)
         devices = select_devices(args.devices)
         result = run_sweep(base, args.seeds, grid, args.out, eval_paths=paths, devices=devices,

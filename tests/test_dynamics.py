@@ -7,8 +7,11 @@ Accuracy against the spec and the float64 oracle is in ``test_dynamics_accuracy.
 from __future__ import annotations
 
 import importlib
+import json
 import math
 import os
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -347,6 +350,25 @@ def test_bench_sim_small_run(bench):
         bench.bench_sim(ships=4, steps=2, devices=len(jax.devices()) + 1)
 
 
+def test_bench_rollout_blocks_equal_one_batch(bench):
+    rng = np.random.default_rng(3)
+    n = 12
+    state = tuple(jnp.asarray(a, jnp.float32) for a in (
+        rng.uniform(0.5, 1.2, n), rng.uniform(-0.1, 0.1, n), np.zeros(n), np.zeros(n), np.zeros(n),
+        rng.uniform(-3, 3, n), np.zeros(n)))
+    args = tuple(jnp.asarray(a, jnp.float32) for a in (rng.uniform(0, 6, n), rng.uniform(0, 1, n),
+                                                      rng.uniform(-3, 3, n)))
+    one = jax.jit(bench._rollout_fn(30, 2, block=4096))(state, *args)
+    blocked = jax.jit(bench._rollout_fn(30, 2, block=4))(state, *args)  # a lax.map over 3 blocks
+    np.testing.assert_allclose(np.stack(blocked), np.stack(one), rtol=1e-6, atol=1e-6)
+    # ... and both equal 30 calls of the public step with the same rudder command
+    s = np.stack(state, -1)
+    for k in range(30):
+        s = np.asarray(dyn.step(s, dyn.MAX_RUDDER * np.sin(bench.RUDDER_OMEGA * k + np.asarray(args[0])),
+                                args[1], args[2]))
+    np.testing.assert_allclose(np.stack(one, -1), s, rtol=2e-5, atol=2e-5)
+
+
 def test_bench_cli_bad_input_exit_code_2(bench, capsys):
     from maritime_jax import cli
 
@@ -354,3 +376,17 @@ def test_bench_cli_bad_input_exit_code_2(bench, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("maritime-jax: error:") and "devices" in err and "\n" not in err
     assert cli.main(["bench", "sim", "--ships", "-3"]) == 2
+
+
+def test_bench_configure_host_runs_before_jax_starts(tmp_path):
+    code = ("import json, os; from maritime_jax.bench import configure_host; done = configure_host(); "
+            "import jax; print(json.dumps([done, len(jax.devices()), os.environ.get('XLA_FLAGS', ''), "
+            "configure_host()]))")
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "MARITIME_JAX_BENCH_NO_HOST_SETUP")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                         cwd=tmp_path).stdout
+    done, n_dev, flags, again = json.loads(out.strip().splitlines()[-1])
+    assert n_dev == (os.cpu_count() if os.cpu_count() > 1 else 1)
+    assert "--xla_disable_hlo_passes=cpu-parallel-task-assigner" in flags
+    assert done["parallel_task_assigner"] == "disabled"
+    assert again == {"num_cpu_devices": None, "vector_width": None, "parallel_task_assigner": None}  # too late now
