@@ -85,7 +85,7 @@ def _headline(res: dict) -> list[str]:
                            wind["summary"].get("rl_max_jitter_spread_rel")) if v is not None]
     if spreads:
         lines.append(f"Rounding sensitivity: under a relative 1e-6 parameter perturbation our RL d_RMSE moves by up "
-                     f"to {100 * max(spreads):.0f}% of its value on some path (see the 'jittered' columns), so "
+                     f"to {100 * max(spreads):.2g}% of its value on some path (see the 'jittered' columns), so "
                      f"RL differences smaller than that are noise.")
     f7 = ex["fig7_rl_vs_pd"]["summary"]
     lines.append(f"Fig. 7: the paper has RL better than PD on all {f7['paths']} paths; ours on "

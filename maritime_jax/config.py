@@ -49,7 +49,9 @@ class TrainConfig:
     episode_end_update: bool = True  # one extra update per finished episode (authors' loop)
     noise_std: float = 0.15  # rad; decays linearly to 0 over noise_episodes learner episodes
     noise_episodes: int = 11000
-    bc_weight: float = 10.0  # Q-filtered expert-cloning weight in the actor loss; 0 = the paper's DDPG
+    bc_weight: float = 30.0  # expert-cloning weight in the actor loss (README); 0 = the paper's DDPG
+    bc_q_filter: bool = False  # True: clone only where Q(s, expert) > Q(s, actor) (Nair et al. 2018)
+    expert_noise_std: float = 0.3  # rad; Gaussian noise on the expert's flown command (DART); labels stay clean
     critic_loss: str = "mse"  # DDPG's squared TD error; "huber" is TF-Agents' default (see README)
     expert: str = "los"  # "los" (the authors' LOS-PD) or "ilos"
     kp: float = 4.0
@@ -76,7 +78,7 @@ class TrainConfig:
 
 TRACED_FIELDS = (
     "pd_episodes", "actor_lr", "actor_lr_decay", "critic_lr", "critic_lr_decay", "gamma", "tau",
-    "update_every", "bc_weight", "noise_std", "noise_episodes", "kp", "kd", "lookahead", "ilos_sigma",
+    "update_every", "bc_weight", "bc_q_filter", "expert_noise_std", "noise_std", "noise_episodes", "kp", "kd", "lookahead", "ilos_sigma",
     "wind_speed", "wind_dir",
 )
 """Fields that are traced arguments of the training function (sweepable in one compiled call)."""
@@ -107,6 +109,8 @@ def validate(c: TrainConfig) -> None:
     need(0.0 <= c.gamma < 1.0, f"gamma must be in [0, 1), got {c.gamma}")
     need(math.isfinite(c.noise_std) and c.noise_std >= 0, f"noise_std must be >= 0, got {c.noise_std}")
     need(math.isfinite(c.bc_weight) and c.bc_weight >= 0, f"bc_weight must be >= 0, got {c.bc_weight}")
+    need(math.isfinite(c.expert_noise_std) and c.expert_noise_std >= 0,
+         f"expert_noise_std must be >= 0, got {c.expert_noise_std}")
     need(0.0 <= c.wind_speed <= 10.0, f"wind_speed must be in [0, 10] U_des, got {c.wind_speed}")
     need(math.isfinite(c.wind_dir), f"wind_dir must be finite, got {c.wind_dir}")
     need(c.lookahead > 0, f"lookahead must be positive, got {c.lookahead}")
@@ -167,6 +171,8 @@ class HyperParams:
     tau: Any
     update_every: Any
     bc_weight: Any
+    bc_q_filter: Any
+    expert_noise_std: Any
     noise_std: Any
     noise_episodes: Any
     kp: Any

@@ -1,9 +1,10 @@
 """DDPG (Lillicrap et al. 2016) as pure functions: state init and one gradient update.
 
 The update follows TF-Agents' ``DdpgAgent``, the authors' stack: the critic regresses
-``r + gamma·(1 - terminated)·Q'(s', mu'(s'))`` (element-wise Huber by default), then the actor ascends
-``Q(s, mu(s))`` through the freshly updated critic, then both targets move by Polyak averaging with
-``tau``. Adam learning rates decay exponentially (smoothly, TF's ``ExponentialDecay``):
+``r + gamma·(1 - terminated)·Q'(s', mu'(s'))`` (squared error by default, TF-Agents' Huber with
+``critic_loss="huber"``), then the actor ascends ``Q(s, mu(s))`` through the freshly updated critic
+(minus ``bc_weight`` times the expert-cloning error, see the README), then both targets move by
+Polyak averaging with ``tau``. Adam learning rates decay exponentially (smoothly, TF's ``ExponentialDecay``):
 ``lr0 · decay^(updates / lr_decay_steps)``. Learning rates and other :class:`HyperParams` are traced,
 so one compiled update serves a whole vmapped sweep.
 """
@@ -142,10 +143,10 @@ def update(state: DDPGState, rows, config: TrainConfig, hp: HyperParams, nets: N
     def actor_loss_fn(params):
         pi = nets.actor(params, obs)
         q_pi = nets.critic(critic, obs, pi)
-        # Q-filtered expert cloning (after Nair et al. 2018, with the expert relabelling every stored
-        # state, DAgger-style): pull towards the expert's action only where the critic rates it above
-        # the actor's own. bc_weight = 0 is the paper's plain DDPG.
-        better = jax.lax.stop_gradient((q_expert > q_pi).astype(jnp.float32))
+        # Expert cloning with the expert relabelling every stored state (DAgger style); with
+        # bc_q_filter only where the critic rates the expert's action above the actor's own (the Q
+        # filter of Nair et al. 2018). bc_weight = 0 is the paper's plain DDPG.
+        better = jax.lax.stop_gradient(jnp.where(hp.bc_q_filter > 0, (q_expert > q_pi).astype(jnp.float32), 1.0))
         bc = jnp.mean(better * jnp.sum((pi - expert_act) ** 2, axis=-1))
         return -jnp.mean(q_pi) + bc_weight * bc
 

@@ -11,8 +11,12 @@
 One *block* is ``BLOCK_STEPS`` vector steps of all ships (behaviour action, simulator step,
 auto-reset, buffer insert, per-episode bookkeeping) followed by the gradient updates those steps
 earned: one per ``update_every`` environment steps counted over all ships (so the update-to-data ratio
-is the paper's for any ship count), plus one per finished episode (the authors' extra update; ours runs
-at the end of the block the episode ended in, at most ``BLOCK_STEPS - 1`` steps later). Updates start
+is the paper's for any ship count), plus one per finished episode (the authors' extra update). The
+extra updates are banked and paid every ``EXTRA_UPDATE_BLOCKS`` blocks (and in the block that finishes
+the run), on a schedule that is the same for every run: a vmapped sweep's update loop runs as long as
+its busiest member, so if each member paid at the end of its own episode's block, nearly every block
+would cost every member an extra update (measured 1.5x per member-block at 8 members). The deferral
+is at most ``EXTRA_UPDATE_BLOCKS * BLOCK_STEPS - 1`` = 159 steps, one episode's length. Updates start
 once the buffer holds a batch.
 
 Behaviour: every episode gets an id in start order. Ids ``< 0`` are the ``random_episodes`` warm-up
@@ -32,6 +36,7 @@ from maritime_jax.config import HyperParams, TrainConfig
 from maritime_jax.dynamics import MAX_RUDDER
 
 BLOCK_STEPS = 10
+EXTRA_UPDATE_BLOCKS = 16  # banked episode-end updates are paid every 16 blocks (160 steps)
 
 LOG_FIELDS = ("return", "success", "length", "critic_loss", "actor_loss", "expert", "env_steps", "done")
 
@@ -62,7 +67,8 @@ class TrainState:
     completed: jax.Array  # training episodes finished
     env_steps: jax.Array  # stored transitions of training episodes
     credit: jax.Array  # env steps not yet converted into updates
-    pending_extra: jax.Array  # episode-end updates earned in the current block
+    pending_extra: jax.Array  # episode-end updates earned and not yet paid
+    blocks: jax.Array  # blocks run
     loss_sum: jax.Array  # (2,) running sums of critic / actor loss
     log: jax.Array  # (episodes, len(LOG_FIELDS)) per-episode metrics, row = episode id
 
@@ -105,7 +111,8 @@ def make_train(config: TrainConfig, *, member_axis: bool = False):
             ships=ships, key=k_run,
             next_episode=jnp.asarray(first_id + n, jnp.int32), completed=jnp.zeros((), jnp.int32),
             env_steps=jnp.zeros((), jnp.int32), credit=jnp.zeros((), jnp.int32),
-            pending_extra=jnp.zeros((), jnp.int32), loss_sum=jnp.zeros(2), log=log)
+            pending_extra=jnp.zeros((), jnp.int32), blocks=jnp.zeros((), jnp.int32), loss_sum=jnp.zeros(2),
+            log=log)
 
     def behaviour(ts: TrainState, hp: HyperParams, noise, rand):
         """Actions (N, 1) in [-1, 1] of every ship, and the new ILOS integrator states."""
@@ -120,7 +127,10 @@ def make_train(config: TrainConfig, *, member_axis: bool = False):
         std = (hp.noise_std / MAX_RUDDER) * jnp.clip(frac, 0.0, 1.0)
         a_actor = nets.actor(ts.agent.actor, s.obs)
         a_rl = jnp.clip(a_actor + std[:, None] * noise, -1.0, 1.0)
-        action = jnp.where((ep < 0)[:, None], rand, jnp.where((ep < hp.pd_episodes)[:, None], a_expert, a_rl))
+        # Expert episodes may fly a noisy command (DART, Laskey et al. 2017) so that the relabelled
+        # states cover the expert's own recoveries; the stored label a_expert stays the clean command.
+        a_pd = jnp.clip(a_expert + (hp.expert_noise_std / MAX_RUDDER) * noise, -1.0, 1.0)
+        action = jnp.where((ep < 0)[:, None], rand, jnp.where((ep < hp.pd_episodes)[:, None], a_pd, a_rl))
         return action, y_int, a_expert
 
     def vector_step(ts: TrainState, hp: HyperParams, draws) -> TrainState:
@@ -193,8 +203,11 @@ def make_train(config: TrainConfig, *, member_axis: bool = False):
         draws = draw_block(k_draw, env_params(config, hp))
         ts, _ = jax.lax.scan(lambda t, d: (vector_step(t, hp, d), None), ts.replace(key=key), draws)
         n_reg = ts.credit // hp.update_every
-        n_upd = n_reg + ts.pending_extra
-        ts = ts.replace(credit=ts.credit - n_reg * hp.update_every, pending_extra=jnp.zeros((), jnp.int32))
+        pay = ((ts.blocks + 1) % EXTRA_UPDATE_BLOCKS == 0) | finished(ts)
+        n_extra = jnp.where(pay, ts.pending_extra, 0)
+        n_upd = n_reg + n_extra
+        ts = ts.replace(credit=ts.credit - n_reg * hp.update_every, pending_extra=ts.pending_extra - n_extra,
+                        blocks=ts.blocks + 1)
         can = ts.buffer.size >= config.batch_size
 
         def body(carry):
@@ -228,6 +241,7 @@ def make_train(config: TrainConfig, *, member_axis: bool = False):
             new, fin = vblock(t, hp), vfinished(t)
             keep = lambda a, b: jnp.where(fin.reshape(fin.shape + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
             return i + 1, new.replace(key=keep(t.key, new.key), next_episode=keep(t.next_episode, new.next_episode),
+                                      blocks=keep(t.blocks, new.blocks),
                                       ships=jax.tree_util.tree_map(keep, t.ships, new.ships))
 
         cond = lambda c: (c[0] < max_blocks) & jnp.any(~vfinished(c[1]))  # noqa: E731

@@ -327,13 +327,16 @@ def test_pack_unpack_round_trip():
 
 
 def test_q_filtered_cloning_term(nets):
-    """bc_weight > 0: actor loss = -mean Q(s, pi) + w * mean([Q(s, a_E) > Q(s, pi)] * (pi - a_E)^2)."""
-    assert C.TrainConfig().bc_weight == 10.0  # the project's default (0 = the paper's DDPG)
+    """bc_weight > 0: actor loss = -mean Q(s, pi) + w * mean([Q(s, a_E) > Q(s, pi)] * (pi - a_E)^2).
+
+    With ``bc_q_filter`` the indicator is the Q filter; without (the default) it is 1 everywhere.
+    """
+    assert C.TrainConfig().bc_weight == 30.0 and not C.TrainConfig().bc_q_filter  # the project's defaults
     st = perturbed_state(nets, seed=3)
     rows, batch = make_batch(64, seed=3)
     obs, expert = batch[0], batch[5]
     new0, (_, a0) = ddpg.update(st, rows, CONFIG, HP, nets)
-    new1, (_, a1) = ddpg.update(st, rows, CONFIG, C.hyperparams(CONFIG, bc_weight=0.5), nets)
+    new1, (_, a1) = ddpg.update(st, rows, CONFIG, C.hyperparams(CONFIG, bc_weight=0.5, bc_q_filter=True), nets)
     # Without expert episodes there are no labels: pd_episodes = 0 switches the term off.
     new2, (_, a2) = ddpg.update(st, rows, CONFIG, C.hyperparams(CONFIG, bc_weight=0.5, pd_episodes=0), nets)
     np.testing.assert_array_equal(new2.actor, new0.actor)
@@ -348,6 +351,11 @@ def test_q_filtered_cloning_term(nets):
     np.testing.assert_allclose(float(a0), -q_pi.mean(), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(float(a1), -q_pi.mean() + 0.5 * bc, rtol=1e-4, atol=1e-6)
     assert not np.array_equal(new0.actor, new1.actor)
+    # bc_q_filter = False clones on every sample.
+    _, (_, a3) = ddpg.update(st, rows, CONFIG, C.hyperparams(CONFIG, bc_weight=0.5, bc_q_filter=False), nets)
+    bc_all = np.mean(np.sum((pi - expert) ** 2, axis=-1))
+    np.testing.assert_allclose(float(a3), -q_pi.mean() + 0.5 * bc_all, rtol=1e-4, atol=1e-6)
+    assert bc_all > bc
 
 
 def test_networks_module_layouts_match_config():

@@ -33,7 +33,7 @@ from maritime_jax import sweep
 from maritime_jax.config import TRACED_FIELDS, TrainConfig
 
 TINY = dict(episodes=6, pd_episodes=3, buffer_size=2000, batch_size=32, num_envs=1)
-GRID = {"gamma": (0.95, 0.9)}
+GRID = {"expert_noise_std": (0.3, 0.0)}  # traced; the noisy members run longer, so compaction triggers
 SEEDS = 2
 DISCRETE = ("success", "length", "expert", "env_steps", "done")
 PARAM_ATOL = 1e-2  # measured up to ~3e-3 (see module docstring)
@@ -171,7 +171,7 @@ def test_member_equals_single_run(swept):
     comp = None
     for m in swept.members:
         hp = config_mod.hyperparams(m.config)
-        if comp is None:  # one compilation serves every member: gamma is traced
+        if comp is None:  # one compilation serves every member: the grid field is traced
             comp = compile_run(m.config, hp)
         ts = comp.init(jax.random.PRNGKey(m.seed), hp)
         while int(ts.completed) < m.config.episodes:
@@ -218,17 +218,17 @@ def test_cli_writes_sweep_files(tmp_path, swept, capsys):
 
     out = tmp_path / "sweep"
     flags = [f"--{k.replace('_', '-')}={v}" for k, v in TINY.items()]
-    rc = cli.main(["sweep", "--out", str(out), "--seeds", str(SEEDS), "--set", "gamma=0.95,0.9",
+    rc = cli.main(["sweep", "--out", str(out), "--seeds", str(SEEDS), "--set", "expert_noise_std=0.3,0.0",
                    "--eval-path", "eight-bottom-first", "--quiet", "--devices", "1", *flags])
     printed = capsys.readouterr().out
     assert rc == 0
-    assert "gamma=0.95: n=2" in printed and "d_RMSE eight-bottom-first" in printed
+    assert "expert_noise_std=0.3: n=2" in printed and "d_RMSE eight-bottom-first" in printed
     for name in sweep.SWEEP_FILES:
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
 
     rows = list(csv.DictReader(open(out / "metrics.csv")))
     assert len(rows) == 4 * TINY["episodes"]
-    assert {r["member"] for r in rows} == {"0", "1", "2", "3"} and {r["gamma"] for r in rows} == {"0.95", "0.9"}
+    assert {r["member"] for r in rows} == {"0", "1", "2", "3"} and {float(r["expert_noise_std"]) for r in rows} == {0.3, 0.0}
     # Same compiled program and chunking as the in-memory sweep: identical episode logs.
     for m in swept.members:
         ret = [float(r["return"]) for r in rows if r["member"] == str(m.index)]
@@ -242,14 +242,15 @@ def test_cli_writes_sweep_files(tmp_path, swept, capsys):
     r0 = s["member_results"][0]
     for key in ("success_rate_last_500", "success_rate_all", "episodes", "env_steps", "updates", "config"):
         assert key in r0
-    assert r0["episodes"] == TINY["episodes"] and r0["config"]["gamma"] == 0.95
+    assert r0["episodes"] == TINY["episodes"] and r0["config"]["expert_noise_std"] == 0.3
     assert set(r0["eval"]["eight-bottom-first"]) >= {"d_rmse", "reached_fraction"}
     bv = {e["label"]: e for e in s["by_value"]}
-    assert set(bv) == {"gamma=0.95", "gamma=0.9"} and bv["gamma=0.9"]["members"] == [2, 3]
-    assert set(bv["gamma=0.9"]["eval"]["eight-bottom-first"]["d_rmse"]) == {"mean", "std", "n"}
+    noisy, clean = (sweep.grid_label({"expert_noise_std": v}) for v in (0.3, 0.0))
+    assert set(bv) == {noisy, clean} and bv[clean]["members"] == [2, 3]
+    assert set(bv[clean]["eval"]["eight-bottom-first"]["d_rmse"]) == {"mean", "std", "n"}
 
     srows = list(csv.DictReader(open(out / "summary.csv")))
-    assert len(srows) == 4 and "d_rmse[eight-bottom-first]" in srows[0] and srows[3]["cfg.gamma"] == "0.9"
+    assert len(srows) == 4 and "d_rmse[eight-bottom-first]" in srows[0] and float(srows[3]["cfg.expert_noise_std"]) == 0.0
 
     # The saved actor of a member re-evaluates to the recorded d_RMSE.
     apply, params = sweep.load_member_policy(str(out), 3)

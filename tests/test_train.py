@@ -1,9 +1,10 @@
 """The one-jit training loop on tiny configs: update schedule, episode log, chunking, ships, vmap, config.
 
 The expected number of gradient updates is recomputed by a plain-Python simulation of the schedule
-(one update per ``update_every`` training env steps over all ships, plus one per finished training
-episode, at the end of each 10-step block, dropped while the buffer holds fewer than a batch), driven
-only by the episode lengths the run logged. Each config is compiled once per module.
+(one update per ``update_every`` training env steps over all ships at the end of each 10-step block,
+plus one per finished training episode, banked and paid every ``EXTRA_UPDATE_BLOCKS`` blocks and when
+the run ends; dropped while the buffer holds fewer than a batch), driven only by the episode lengths
+the run logged. Each config is compiled once per module.
 """
 
 import json
@@ -16,7 +17,7 @@ import pytest
 
 from maritime_jax import config as C
 from maritime_jax.experiment import episode_log
-from maritime_jax.train import BLOCK_STEPS, LOG_FIELDS, make_train
+from maritime_jax.train import BLOCK_STEPS, EXTRA_UPDATE_BLOCKS, LOG_FIELDS, make_train
 
 BASE = C.TrainConfig(episodes=30, pd_episodes=15, buffer_size=5000, batch_size=32)
 MULTI = BASE.replace(episodes=24, pd_episodes=12, num_envs=4)
@@ -53,7 +54,7 @@ def simulate_schedule(cfg, lengths, warmup_len):
     ship_ep = [-1 + i for i in range(n)]
     remaining = [length(e) for e in ship_ep]
     next_id = -1 + n
-    credit = pending = stored = updates = completed = env_steps = 0
+    credit = pending = stored = updates = completed = env_steps = blocks = 0
     steps_at_end = np.zeros(E, int)
     upd_at_start = {e: 0 for e in ship_ep}
     upd_during = np.zeros(E, int)
@@ -83,9 +84,12 @@ def simulate_schedule(cfg, lengths, warmup_len):
                 next_id += 1
         n_reg = credit // cfg.update_every
         credit -= n_reg * cfg.update_every
+        blocks += 1
+        # Episode-end updates are banked and paid every EXTRA_UPDATE_BLOCKS blocks and when the run ends.
+        extra = pending if (blocks % EXTRA_UPDATE_BLOCKS == 0 or completed >= E) else 0
         if stored >= cfg.batch_size:
-            updates += n_reg + pending
-        pending = 0
+            updates += n_reg + extra
+        pending -= extra
     return updates, steps_at_end, upd_during
 
 
@@ -141,6 +145,43 @@ def test_update_count_and_log_four_ships(multi):
 def chunked(base):
     ts0 = jax.jit(base["init"])(KEY, base["hp"])
     return ts0, jax.jit(base["run_blocks"]).lower(ts0, base["hp"], jnp.int32(1)).compile()
+
+
+def _los_pd_action(obs, kp=4.0, kd=2.0, lookahead=2.0):
+    """The spec's LOS-PD command in [-1, 1] units, in float64 numpy (independent of guidance.py)."""
+    e, chi, d, r = (obs[:, i].astype(np.float64) for i in range(4))
+    eps = chi + np.arctan2(e, lookahead) - np.arctan2(e, np.sqrt(d * d + e * e))
+    return np.clip(-kp * eps - kd * r, -np.radians(35), np.radians(35)) / np.radians(35)
+
+
+@pytest.mark.parametrize("noise", [0.3, 0.0])
+def test_expert_rows_fly_noisy_commands_with_clean_labels(base, noise):
+    """Expert episodes store the clean LOS-PD command as the label and fly it plus N(0, expert_noise_std)."""
+    assert BASE.expert_noise_std == 0.3
+    ts = base["ts"] if noise == 0.3 else jax.block_until_ready(
+        base["train_c"](KEY, C.hyperparams(BASE, expert_noise_std=noise)))
+    n = int(ts.buffer.size)
+    rows = np.asarray(ts.buffer.data[:n])
+    lengths = episode_log(ts)["length"].astype(int)
+    warm = n - int(ts.env_steps)  # the random warm-up episode comes first (one ship, no wrap)
+    ex = rows[warm: warm + lengths[:BASE.pd_episodes].sum()]
+    obs, act, label = ex[:, :4], ex[:, 4], ex[:, 11]
+    np.testing.assert_allclose(label, _los_pd_action(obs), atol=2e-4)
+    res = act - label
+    if noise == 0.0:
+        np.testing.assert_array_equal(act, label)
+        return
+    assert np.all(np.abs(act) <= 1.0) and np.mean(res[np.abs(label) < 1] != 0) > 0.99
+    # Where |label| <= 0.5, clipping only touches residuals beyond 0.5, so the share beyond one sigma
+    # (0.3 rad = 0.491 in action units) is the normal's 31.7 %.
+    sigma = noise / np.radians(35)
+    small = np.abs(label) <= 0.5
+    assert small.sum() > 300
+    frac = np.mean(np.abs(res[small]) > sigma)
+    assert abs(frac - 0.317) < 0.08, frac
+    # The learner's episodes carry labels too (every visited state is relabelled).
+    ln = rows[warm + lengths[:BASE.pd_episodes].sum():]
+    np.testing.assert_allclose(ln[:, 11], _los_pd_action(ln[:, :4]), atol=2e-4)
 
 
 @pytest.mark.parametrize("chunk", [1, 4, 9])
@@ -206,7 +247,10 @@ def test_vmap_over_seeds_equals_separate_runs(base, vmapped):
     With the paper's learning rates the two agree to float rounding only until Adam amplifies it
     (a gradient within rounding of zero flips the sign of an lr-sized step; measured: 1e-8 after the
     first updates, 1e-4 within ~30), so the element-wise comparison uses tiny learning rates, where
-    a flipped step is harmless; the paper-rate run checks what float noise cannot move.
+    a flipped step is harmless; the paper-rate run checks what float noise cannot move. The learner's
+    closed loop (actor + ship) still amplifies ulp differences of the batched matmuls along an
+    episode: measured up to 5e-4 on a few late buffer rows (20 of 60,000 values), hence atol 2e-3;
+    another seed or config moves them by O(0.1-1).
     """
     keys = jnp.stack([KEY, jax.random.PRNGKey(8)])
     slow = dict(actor_lr=1e-7, critic_lr=1e-7)
@@ -218,7 +262,7 @@ def test_vmap_over_seeds_equals_separate_runs(base, vmapped):
         for a, b in zip(jax.tree_util.tree_leaves(member), jax.tree_util.tree_leaves(ref)):
             a, b = np.asarray(a), np.asarray(b)
             if np.issubdtype(a.dtype, np.floating):
-                np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-4)
+                np.testing.assert_allclose(a, b, rtol=1e-4, atol=2e-3)
             else:
                 np.testing.assert_array_equal(a, b)
         check_run(BASE.replace(pd_episodes=[15, 0][i]), member)
