@@ -20,7 +20,8 @@ is at most ``EXTRA_UPDATE_BLOCKS * BLOCK_STEPS - 1`` = 159 steps, one episode's 
 once the buffer holds a batch.
 
 Behaviour: every episode gets an id in start order. Ids ``< 0`` are the ``random_episodes`` warm-up
-(uniform random rudder, not counted in ``episodes``); ids ``< pd_episodes`` are flown by the expert;
+(uniform random rudder, not counted in ``episodes``); ids ``< pd_episodes`` are flown by the expert
+(its command plus ``expert_noise_std`` Gaussian noise; the stored label is the clean command);
 later ids by the actor plus Gaussian noise whose std decays linearly with the episode id; ids
 ``>= episodes`` are idle (their steps are neither stored nor counted) until the run ends.
 """
