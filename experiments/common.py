@@ -520,6 +520,47 @@ def rl_pd_panel(case: dict, title: str, wind_speed: float = 0.0, wind_dir: float
     return Panel(case["waypoints"], tracks, title=title, wind_speed=wind_speed, wind_dir=wind_dir)
 
 
+def rl_pd_row(case: dict, paper_rl: float | None) -> dict:
+    """The RL/PD columns shared by the calm and wind tables for one :meth:`Context.lookup` result."""
+    rl, pd = case["rl"], case["pd"]
+    return {"rl": short_record(rl), "rl_jitter": case["rl_jitter"], "pd": short_record(pd),
+            "rl_vs_paper": verdict(rl["d_rmse"], paper_rl), "rl_minus_pd": rl["d_rmse"] - pd["d_rmse"]}
+
+
+def rl_pd_stats(rows: list[dict]) -> dict:
+    """Counts and means over rows of :func:`rl_pd_row` (+ ``paper_rl``); incomplete lists hold row indices."""
+    with_paper = [r for r in rows if r["paper_rl"] is not None]
+    mean = (lambda xs: float(np.mean(xs)) if with_paper else None)  # noqa: E731
+    incomplete = lambda who: [i for i, r in enumerate(rows)  # noqa: E731
+                              if r[who]["waypoints_missed"] > 0 or not r[who]["completed"]]
+    return {
+        "with_paper_number": len(with_paper),
+        "rl_meets_paper": sum(r["rl"]["d_rmse"] <= r["paper_rl"] for r in with_paper),
+        "rl_beats_pd": sum(r["rl"]["d_rmse"] < r["pd"]["d_rmse"] for r in rows),
+        "mean_rl": mean([r["rl"]["d_rmse"] for r in with_paper]),
+        "mean_pd": mean([r["pd"]["d_rmse"] for r in with_paper]),
+        "mean_paper_rl": mean([r["paper_rl"] for r in with_paper]),
+        "rl_max_jitter_spread_rel": max((r["rl_jitter"]["spread_rel"] for r in rows if r["rl_jitter"]), default=None),
+        "rl_incomplete": incomplete("rl"),
+        "pd_incomplete": incomplete("pd"),
+    }
+
+
+def save_panels(ctx, name: str, panels: list, per_case_files: list[str], overview_file: str, ncols: int,
+                suptitle: str) -> list[str]:
+    """One PNG per panel and an overview of all of them under ``ctx.path(name)``; relative paths, overview first."""
+    from maritime_jax.plots import save_track_panels
+
+    plots = []
+    for panel, fname in zip(panels, per_case_files):
+        f = ctx.path(name, fname)
+        save_track_panels(f, [panel], ncols=1, panel_size=(6.0, 5.5))
+        plots.append(ctx.rel(f))
+    overview = ctx.path(name, overview_file)
+    save_track_panels(overview, panels, ncols=min(ncols, len(panels)), suptitle=suptitle)
+    return [ctx.rel(overview)] + plots
+
+
 def slug(text: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in text)
 

@@ -7,53 +7,34 @@ overview panel figure.
 
 from __future__ import annotations
 
-import numpy as np
-
 from experiments import common
 
 NAME = "fig3_4_calm_paths"
 
 
 def run(ctx: common.Context) -> dict:
-    from maritime_jax.plots import save_track_panels
-
     ctx.train("expert")
-    rows, panels, plots = [], [], []
+    rows, panels = [], []
     for path in ctx.calm_paths:
         case = ctx.lookup(path)
         paper = common.PAPER_CALM_RL.get(path)
-        rl, pd = case["rl"], case["pd"]
-        rows.append({
-            "path": path,
-            "paper_rl": paper,
-            "rl": common.short_record(rl),
-            "rl_jitter": case["rl_jitter"],
-            "pd": common.short_record(pd),
-            "rl_vs_paper": common.verdict(rl["d_rmse"], paper),
-            "rl_minus_pd": rl["d_rmse"] - pd["d_rmse"],
-            "note": common.PAPER_CALM_NOTES.get(path),
-        })
-        panel = common.rl_pd_panel(case, f"{path} (calm)")
-        panels.append(panel)
-        f = ctx.path(NAME, f"{common.slug(path)}.png")
-        save_track_panels(f, [panel], ncols=1, panel_size=(6.0, 5.5))
-        plots.append(ctx.rel(f))
-    overview = ctx.path(NAME, "calm_paths_overview.png")
-    save_track_panels(overview, panels, ncols=min(5, len(panels)),
-                      suptitle="Calm water: DDPG (trained with the LOS-PD expert) vs LOS-PD")
-    plots.insert(0, ctx.rel(overview))
-
-    with_paper = [r for r in rows if r["paper_rl"] is not None]
+        rows.append({"path": path, "paper_rl": paper, **common.rl_pd_row(case, paper),
+                     "note": common.PAPER_CALM_NOTES.get(path)})
+        panels.append(common.rl_pd_panel(case, f"{path} (calm)"))
+    plots = common.save_panels(ctx, NAME, panels, [f"{common.slug(r['path'])}.png" for r in rows],
+                               "calm_paths_overview.png", 5,
+                               "Calm water: DDPG (trained with the LOS-PD expert) vs LOS-PD")
+    st = common.rl_pd_stats(rows)
     summary = {
-        "paths_with_paper_number": len(with_paper),
-        "rl_meets_paper": sum(r["rl"]["d_rmse"] <= r["paper_rl"] for r in with_paper),
-        "rl_beats_pd": sum(r["rl"]["d_rmse"] < r["pd"]["d_rmse"] for r in rows),
-        "mean_rl_paper_paths": float(np.mean([r["rl"]["d_rmse"] for r in with_paper])) if with_paper else None,
-        "mean_pd_paper_paths": float(np.mean([r["pd"]["d_rmse"] for r in with_paper])) if with_paper else None,
-        "mean_paper_rl": float(np.mean([r["paper_rl"] for r in with_paper])) if with_paper else None,
-        "rl_max_jitter_spread_rel": max((r["rl_jitter"]["spread_rel"] for r in rows if r["rl_jitter"]), default=None),
-        "rl_incomplete_paths": [r["path"] for r in rows if r["rl"]["waypoints_missed"] > 0 or not r["rl"]["completed"]],
-        "pd_incomplete_paths": [r["path"] for r in rows if r["pd"]["waypoints_missed"] > 0 or not r["pd"]["completed"]],
+        "paths_with_paper_number": st["with_paper_number"],
+        "rl_meets_paper": st["rl_meets_paper"],
+        "rl_beats_pd": st["rl_beats_pd"],
+        "mean_rl_paper_paths": st["mean_rl"],
+        "mean_pd_paper_paths": st["mean_pd"],
+        "mean_paper_rl": st["mean_paper_rl"],
+        "rl_max_jitter_spread_rel": st["rl_max_jitter_spread_rel"],
+        "rl_incomplete_paths": [rows[i]["path"] for i in st["rl_incomplete"]],
+        "pd_incomplete_paths": [rows[i]["path"] for i in st["pd_incomplete"]],
     }
     return {"paths": rows, "summary": summary, "plots": plots}
 

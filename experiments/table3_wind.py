@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from experiments import common
 
 NAME = "table3_wind"
@@ -24,47 +22,31 @@ def paper_case(path: str, wind) -> dict | None:
 
 
 def run(ctx: common.Context) -> dict:
-    from maritime_jax.plots import save_track_panels
-
     ctx.train("expert")
-    rows, panels, plots = [], [], []
+    rows, panels = [], []
     for k, (path, wind) in enumerate(ctx.wind_cases):
         vw, bw = float(wind[0]), float(wind[1])
         case = ctx.lookup(path, (vw, bw))
         paper = paper_case(path, (vw, bw))
-        rl, pd = case["rl"], case["pd"]
-        rows.append({
-            "case": paper["case"] if paper else k + 1,
-            "path": path, "wind_speed": vw, "wind_dir": bw,
-            "paper_rl": paper["d_rmse"] if paper else None,
-            "paper_fig5": paper["fig5"] if paper else None,
-            "rl": common.short_record(rl),
-            "rl_jitter": case["rl_jitter"],
-            "pd": common.short_record(pd),
-            "rl_vs_paper": common.verdict(rl["d_rmse"], paper["d_rmse"] if paper else None),
-            "rl_minus_pd": rl["d_rmse"] - pd["d_rmse"],
-        })
+        paper_rl = paper["d_rmse"] if paper else None
+        rows.append({"case": paper["case"] if paper else k + 1, "path": path, "wind_speed": vw, "wind_dir": bw,
+                     "paper_rl": paper_rl, "paper_fig5": paper["fig5"] if paper else None,
+                     **common.rl_pd_row(case, paper_rl)})
         title = f"case {rows[-1]['case']}: {path}, $V_w$={vw:g}, $\\beta_w$={bw:.3f}"
-        panel = common.rl_pd_panel(case, title, wind_speed=vw, wind_dir=bw)
-        panels.append(panel)
-        f = ctx.path(NAME, f"case{rows[-1]['case']}_{common.slug(path)}.png")
-        save_track_panels(f, [panel], ncols=1, panel_size=(6.0, 5.5))
-        plots.append(ctx.rel(f))
-    overview = ctx.path(NAME, "wind_cases_overview.png")
-    save_track_panels(overview, panels, ncols=min(3, len(panels)),
-                      suptitle="Wind (Table 3): DDPG trained in calm water vs LOS-PD")
-    plots.insert(0, ctx.rel(overview))
-    with_paper = [r for r in rows if r["paper_rl"] is not None]
+        panels.append(common.rl_pd_panel(case, title, wind_speed=vw, wind_dir=bw))
+    plots = common.save_panels(ctx, NAME, panels, [f"case{r['case']}_{common.slug(r['path'])}.png" for r in rows],
+                               "wind_cases_overview.png", 3, "Wind (Table 3): DDPG trained in calm water vs LOS-PD")
+    st = common.rl_pd_stats(rows)
     summary = {
-        "cases_with_paper_number": len(with_paper),
-        "rl_meets_paper": sum(r["rl"]["d_rmse"] <= r["paper_rl"] for r in with_paper),
-        "rl_beats_pd": sum(r["rl"]["d_rmse"] < r["pd"]["d_rmse"] for r in rows),
-        "mean_rl": float(np.mean([r["rl"]["d_rmse"] for r in with_paper])) if with_paper else None,
-        "mean_pd": float(np.mean([r["pd"]["d_rmse"] for r in with_paper])) if with_paper else None,
-        "mean_paper_rl": float(np.mean([r["paper_rl"] for r in with_paper])) if with_paper else None,
-        "rl_max_jitter_spread_rel": max((r["rl_jitter"]["spread_rel"] for r in rows if r["rl_jitter"]), default=None),
-        "rl_incomplete_cases": [r["case"] for r in rows if r["rl"]["waypoints_missed"] > 0 or not r["rl"]["completed"]],
-        "pd_incomplete_cases": [r["case"] for r in rows if r["pd"]["waypoints_missed"] > 0 or not r["pd"]["completed"]],
+        "cases_with_paper_number": st["with_paper_number"],
+        "rl_meets_paper": st["rl_meets_paper"],
+        "rl_beats_pd": st["rl_beats_pd"],
+        "mean_rl": st["mean_rl"],
+        "mean_pd": st["mean_pd"],
+        "mean_paper_rl": st["mean_paper_rl"],
+        "rl_max_jitter_spread_rel": st["rl_max_jitter_spread_rel"],
+        "rl_incomplete_cases": [rows[i]["case"] for i in st["rl_incomplete"]],
+        "pd_incomplete_cases": [rows[i]["case"] for i in st["pd_incomplete"]],
     }
     return {"cases": rows, "summary": summary, "plots": plots}
 
