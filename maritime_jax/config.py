@@ -50,7 +50,7 @@ class TrainConfig:
     noise_std: float = 0.15  # rad; decays linearly to 0 over noise_episodes learner episodes
     noise_episodes: int = 11000
     bc_weight: float = 30.0  # expert-cloning weight in the actor loss (README); 0 = the paper's DDPG
-    bc_q_filter: bool = False  # True: clone only where Q(s, expert) > Q(s, actor) (Nair et al. 2018)
+    bc_q_filter: bool = False  # True: clone only where Q(s, expert) > Q(s, actor) (Nair et al. 2018); static
     expert_noise_std: float = 0.3  # rad; Gaussian noise on the expert's flown command (DART); labels stay clean
     critic_loss: str = "mse"  # DDPG's squared TD error; "huber" is TF-Agents' default (see README)
     expert: str = "los"  # "los" (the authors' LOS-PD) or "ilos"
@@ -78,8 +78,8 @@ class TrainConfig:
 
 TRACED_FIELDS = (
     "pd_episodes", "actor_lr", "actor_lr_decay", "critic_lr", "critic_lr_decay", "gamma", "tau",
-    "update_every", "bc_weight", "bc_q_filter", "expert_noise_std", "noise_std", "noise_episodes", "kp", "kd", "lookahead", "ilos_sigma",
-    "wind_speed", "wind_dir",
+    "update_every", "bc_weight", "expert_noise_std", "noise_std", "noise_episodes", "kp", "kd", "lookahead",
+    "ilos_sigma", "wind_speed", "wind_dir",
 )
 """Fields that are traced arguments of the training function (sweepable in one compiled call)."""
 
@@ -171,7 +171,6 @@ class HyperParams:
     tau: Any
     update_every: Any
     bc_weight: Any
-    bc_q_filter: Any
     expert_noise_std: Any
     noise_std: Any
     noise_episodes: Any

@@ -136,7 +136,8 @@ def update(state: DDPGState, rows, config: TrainConfig, hp: HyperParams, nets: N
     c_upd, critic_opt = critic_tx.update(c_grad, state.critic_opt, state.critic)
     critic = state.critic + c_upd
 
-    q_expert = jax.lax.stop_gradient(nets.critic(critic, obs, expert_act))
+    # Static: without the filter the critic pass on the expert's actions is not traced at all.
+    q_expert = jax.lax.stop_gradient(nets.critic(critic, obs, expert_act)) if config.bc_q_filter else None
     # No expert, no labels: pd_episodes = 0 (the ablation) switches the cloning term off too.
     bc_weight = jnp.where(hp.pd_episodes > 0, hp.bc_weight, 0.0)
 
@@ -146,8 +147,10 @@ def update(state: DDPGState, rows, config: TrainConfig, hp: HyperParams, nets: N
         # Expert cloning with the expert relabelling every stored state (DAgger style); with
         # bc_q_filter only where the critic rates the expert's action above the actor's own (the Q
         # filter of Nair et al. 2018). bc_weight = 0 is the paper's plain DDPG.
-        better = jax.lax.stop_gradient(jnp.where(hp.bc_q_filter > 0, (q_expert > q_pi).astype(jnp.float32), 1.0))
-        bc = jnp.mean(better * jnp.sum((pi - expert_act) ** 2, axis=-1))
+        sq = jnp.sum((pi - expert_act) ** 2, axis=-1)
+        if config.bc_q_filter:
+            sq = jax.lax.stop_gradient((q_expert > q_pi).astype(jnp.float32)) * sq
+        bc = jnp.mean(sq)
         return -jnp.mean(q_pi) + bc_weight * bc
 
     a_loss, a_grad = jax.value_and_grad(actor_loss_fn)(state.actor)

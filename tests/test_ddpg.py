@@ -336,7 +336,8 @@ def test_q_filtered_cloning_term(nets):
     rows, batch = make_batch(64, seed=3)
     obs, expert = batch[0], batch[5]
     new0, (_, a0) = ddpg.update(st, rows, CONFIG, HP, nets)
-    new1, (_, a1) = ddpg.update(st, rows, CONFIG, C.hyperparams(CONFIG, bc_weight=0.5, bc_q_filter=True), nets)
+    filtered = CONFIG.replace(bc_q_filter=True)  # a static field: it changes the traced update
+    new1, (_, a1) = ddpg.update(st, rows, filtered, C.hyperparams(filtered, bc_weight=0.5), nets)
     # Without expert episodes there are no labels: pd_episodes = 0 switches the term off.
     new2, (_, a2) = ddpg.update(st, rows, CONFIG, C.hyperparams(CONFIG, bc_weight=0.5, pd_episodes=0), nets)
     np.testing.assert_array_equal(new2.actor, new0.actor)
@@ -352,7 +353,7 @@ def test_q_filtered_cloning_term(nets):
     np.testing.assert_allclose(float(a1), -q_pi.mean() + 0.5 * bc, rtol=1e-4, atol=1e-6)
     assert not np.array_equal(new0.actor, new1.actor)
     # bc_q_filter = False clones on every sample.
-    _, (_, a3) = ddpg.update(st, rows, CONFIG, C.hyperparams(CONFIG, bc_weight=0.5, bc_q_filter=False), nets)
+    _, (_, a3) = ddpg.update(st, rows, CONFIG, C.hyperparams(CONFIG, bc_weight=0.5), nets)
     bc_all = np.mean(np.sum((pi - expert) ** 2, axis=-1))
     np.testing.assert_allclose(float(a3), -q_pi.mean() + 0.5 * bc_all, rtol=1e-4, atol=1e-6)
     assert bc_all > bc
