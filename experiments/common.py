@@ -527,22 +527,27 @@ def rl_pd_row(case: dict, paper_rl: float | None) -> dict:
             "rl_vs_paper": verdict(rl["d_rmse"], paper_rl), "rl_minus_pd": rl["d_rmse"] - pd["d_rmse"]}
 
 
-def rl_pd_stats(rows: list[dict]) -> dict:
-    """Counts and means over rows of :func:`rl_pd_row` (+ ``paper_rl``); incomplete lists hold row indices."""
+def rl_pd_summary(rows: list[dict], unit: str, label: str, mean_suffix: str = "") -> dict:
+    """Counts and means over rows of :func:`rl_pd_row` (+ ``paper_rl``), keyed for results.json.
+
+    ``unit`` names the rows (``paths`` / ``cases``) in ``{unit}_with_paper_number`` and
+    ``{rl,pd}_incomplete_{unit}``, which list each incomplete row's ``label`` field; the means are
+    ``mean_{rl,pd}{mean_suffix}`` and ``mean_paper_rl``, over the rows with a paper number.
+    """
     with_paper = [r for r in rows if r["paper_rl"] is not None]
     mean = (lambda xs: float(np.mean(xs)) if with_paper else None)  # noqa: E731
-    incomplete = lambda who: [i for i, r in enumerate(rows)  # noqa: E731
+    incomplete = lambda who: [r[label] for r in rows  # noqa: E731
                               if r[who]["waypoints_missed"] > 0 or not r[who]["completed"]]
     return {
-        "with_paper_number": len(with_paper),
+        f"{unit}_with_paper_number": len(with_paper),
         "rl_meets_paper": sum(r["rl"]["d_rmse"] <= r["paper_rl"] for r in with_paper),
         "rl_beats_pd": sum(r["rl"]["d_rmse"] < r["pd"]["d_rmse"] for r in rows),
-        "mean_rl": mean([r["rl"]["d_rmse"] for r in with_paper]),
-        "mean_pd": mean([r["pd"]["d_rmse"] for r in with_paper]),
+        f"mean_rl{mean_suffix}": mean([r["rl"]["d_rmse"] for r in with_paper]),
+        f"mean_pd{mean_suffix}": mean([r["pd"]["d_rmse"] for r in with_paper]),
         "mean_paper_rl": mean([r["paper_rl"] for r in with_paper]),
         "rl_max_jitter_spread_rel": max((r["rl_jitter"]["spread_rel"] for r in rows if r["rl_jitter"]), default=None),
-        "rl_incomplete": incomplete("rl"),
-        "pd_incomplete": incomplete("pd"),
+        f"rl_incomplete_{unit}": incomplete("rl"),
+        f"pd_incomplete_{unit}": incomplete("pd"),
     }
 
 

@@ -24,18 +24,7 @@ def run(ctx: common.Context) -> dict:
     plots = common.save_panels(ctx, NAME, panels, [f"{common.slug(r['path'])}.png" for r in rows],
                                "calm_paths_overview.png", 5,
                                "Calm water: DDPG (trained with the LOS-PD expert) vs LOS-PD")
-    st = common.rl_pd_stats(rows)
-    summary = {
-        "paths_with_paper_number": st["with_paper_number"],
-        "rl_meets_paper": st["rl_meets_paper"],
-        "rl_beats_pd": st["rl_beats_pd"],
-        "mean_rl_paper_paths": st["mean_rl"],
-        "mean_pd_paper_paths": st["mean_pd"],
-        "mean_paper_rl": st["mean_paper_rl"],
-        "rl_max_jitter_spread_rel": st["rl_max_jitter_spread_rel"],
-        "rl_incomplete_paths": [rows[i]["path"] for i in st["rl_incomplete"]],
-        "pd_incomplete_paths": [rows[i]["path"] for i in st["pd_incomplete"]],
-    }
+    summary = common.rl_pd_summary(rows, "paths", "path", mean_suffix="_paper_paths")
     return {"paths": rows, "summary": summary, "plots": plots}
 
 

@@ -36,18 +36,7 @@ def run(ctx: common.Context) -> dict:
         panels.append(common.rl_pd_panel(case, title, wind_speed=vw, wind_dir=bw))
     plots = common.save_panels(ctx, NAME, panels, [f"case{r['case']}_{common.slug(r['path'])}.png" for r in rows],
                                "wind_cases_overview.png", 3, "Wind (Table 3): DDPG trained in calm water vs LOS-PD")
-    st = common.rl_pd_stats(rows)
-    summary = {
-        "cases_with_paper_number": st["with_paper_number"],
-        "rl_meets_paper": st["rl_meets_paper"],
-        "rl_beats_pd": st["rl_beats_pd"],
-        "mean_rl": st["mean_rl"],
-        "mean_pd": st["mean_pd"],
-        "mean_paper_rl": st["mean_paper_rl"],
-        "rl_max_jitter_spread_rel": st["rl_max_jitter_spread_rel"],
-        "rl_incomplete_cases": [rows[i]["case"] for i in st["rl_incomplete"]],
-        "pd_incomplete_cases": [rows[i]["case"] for i in st["pd_incomplete"]],
-    }
+    summary = common.rl_pd_summary(rows, "cases", "case")
     return {"cases": rows, "summary": summary, "plots": plots}
 
 
