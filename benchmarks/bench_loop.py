@@ -27,9 +27,10 @@ _WORKER = r"""
 import json, os, sys, time
 os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
 import numpy as np, jax, jax.numpy as jnp
-from maritime_jax import buffer, config as C, ddpg, sweep
+from maritime_jax import buffer, ddpg
 from maritime_jax.config import TrainConfig
-from maritime_jax.train import make_train
+sys.path.insert(0, "benchmarks")
+from warm_state import warm_state
 M, warm, blocks = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
 cfg = TrainConfig()
 
@@ -39,20 +40,9 @@ def best(fn, *a, rep=3):
         t0 = time.perf_counter(); jax.block_until_ready(fn(*a)); t = min(t, time.perf_counter() - t0)
     return t
 
-if M == 0:
-    init, run_blocks, _ = make_train(cfg)
-    hp = C.hyperparams(cfg)
-    ts = jax.jit(init)(jax.random.PRNGKey(cfg.seed), hp)
-    run, n = jax.jit(run_blocks), 1
-else:
-    r = sweep.GroupRunner(cfg, M, jax.devices()[:1])
-    ms = sweep.make_members(cfg, M)
-    hp = r.put(sweep.stack_hyperparams([m.config for m in ms]))
-    ts = r.init(r.put(sweep.member_keys([m.seed for m in ms])), hp)
-    run, n = r.run, M
-ts = jax.block_until_ready(run(ts, hp, jnp.int32(warm)))
+run, ts, hp, n = warm_state(cfg, M, warm)
 out = {"members": M, "from_block": warm, "blocks": blocks}
-# The sweep runner donates its state, so each measurement continues from the previous one's state;
+# Both runners donate their state, so each measurement continues from the previous one's state;
 # best of 3 consecutive chunks of ``blocks`` blocks.
 for label, h in (("default", hp), ("no_regular_updates", hp.replace(update_every=jnp.full_like(hp.update_every, 10**6)))):
     rows = []

@@ -35,23 +35,12 @@ _PROFILE = r"""
 import json, os, sys, time
 os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
 import numpy as np, jax, jax.numpy as jnp
-from maritime_jax import sweep, config as C
 from maritime_jax.config import TrainConfig
-from maritime_jax.train import make_train
+sys.path.insert(0, "benchmarks")
+from warm_state import warm_state
 M, blocks, over, warm = int(sys.argv[1]), int(sys.argv[2]), json.loads(sys.argv[3]), int(sys.argv[4])
 cfg = TrainConfig(**over)
-if M == 0:
-    init, run_blocks, _ = make_train(cfg)
-    hp = C.hyperparams(cfg)
-    ts = jax.jit(init)(jax.random.PRNGKey(cfg.seed), hp)
-    f, n = jax.jit(run_blocks, donate_argnums=0), 1
-else:
-    r = sweep.GroupRunner(cfg, M, jax.devices()[:1])
-    ms = sweep.make_members(cfg, M)
-    hp = r.put(sweep.stack_hyperparams([m.config for m in ms]))
-    ts = r.init(r.put(sweep.member_keys([m.seed for m in ms])), hp)
-    f, n = r.run, M
-ts = jax.block_until_ready(f(ts, hp, jnp.int32(warm)))
+f, ts, hp, n = warm_state(cfg, M, warm)
 u0 = int(np.sum(ts.agent.updates))
 c0, t0 = time.process_time(), time.perf_counter()
 ts = jax.block_until_ready(f(ts, hp, jnp.int32(blocks)))
