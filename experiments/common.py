@@ -527,6 +527,14 @@ def rl_pd_row(case: dict, paper_rl: float | None) -> dict:
             "rl_vs_paper": verdict(rl["d_rmse"], paper_rl), "rl_minus_pd": rl["d_rmse"] - pd["d_rmse"]}
 
 
+def rl_pd_cells(row: dict) -> list[str]:
+    """Report cells of a :func:`rl_pd_row` row: our RL, jittered range, our PD, waypoints, verdict, better."""
+    rl, pd = row["rl"], row["pd"]
+    return [fmt(rl["d_rmse"]), jitter_cell(row["rl_jitter"]), fmt(pd["d_rmse"]),
+            f"{rl['waypoints_reached']}/{rl['waypoints_total']}", f"{pd['waypoints_reached']}/{pd['waypoints_total']}",
+            row["rl_vs_paper"], "RL" if rl["d_rmse"] < pd["d_rmse"] else "PD"]
+
+
 def rl_pd_summary(rows: list[dict], unit: str, label: str, mean_suffix: str = "") -> dict:
     """Counts and means over rows of :func:`rl_pd_row` (+ ``paper_rl``), keyed for results.json.
 

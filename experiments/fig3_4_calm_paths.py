@@ -31,13 +31,7 @@ def run(ctx: common.Context) -> dict:
 def report(r: dict) -> str:
     rows = []
     for x in r["paths"]:
-        rl, pd = x["rl"], x["pd"]
-        rows.append([
-            x["path"], common.fmt(x["paper_rl"]), common.fmt(rl["d_rmse"]), common.jitter_cell(x["rl_jitter"]),
-            common.fmt(pd["d_rmse"]),
-            f"{rl['waypoints_reached']}/{rl['waypoints_total']}", f"{pd['waypoints_reached']}/{pd['waypoints_total']}",
-            x["rl_vs_paper"], "RL" if rl["d_rmse"] < pd["d_rmse"] else "PD",
-        ])
+        rows.append([x["path"], common.fmt(x["paper_rl"]), *common.rl_pd_cells(x)])
     s = r["summary"]
     notes = [f"- {x['path']}: {x['note']}" for x in r["paths"] if x["note"]]
     text = (

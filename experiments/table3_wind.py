@@ -43,14 +43,9 @@ def run(ctx: common.Context) -> dict:
 def report(r: dict) -> str:
     rows = []
     for x in r["cases"]:
-        rl, pd = x["rl"], x["pd"]
         paper = common.fmt(x["paper_rl"]) + (f" ({x['paper_fig5']:.4f} in Fig. 5)" if x["paper_fig5"] else "")
-        rows.append([
-            str(x["case"]), x["path"], f"{x['wind_speed']:g}", f"{x['wind_dir']:.4f}", paper,
-            common.fmt(rl["d_rmse"]), common.jitter_cell(x["rl_jitter"]), common.fmt(pd["d_rmse"]),
-            f"{rl['waypoints_reached']}/{rl['waypoints_total']}", f"{pd['waypoints_reached']}/{pd['waypoints_total']}",
-            x["rl_vs_paper"], "RL" if rl["d_rmse"] < pd["d_rmse"] else "PD",
-        ])
+        rows.append([str(x["case"]), x["path"], f"{x['wind_speed']:g}", f"{x['wind_dir']:.4f}", paper,
+                     *common.rl_pd_cells(x)])
     s = r["summary"]
     text = (
         "### Table 3 / Fig. 5: wind cases (d_RMSE in L; RL trained in calm water)\n\n"
