@@ -262,7 +262,9 @@ class Context:
     ``out_dir/train_ablation``). ``overrides``: :class:`~maritime_jax.training.config.TrainConfig` changes for
     both trainings (a test hook: tiny runs); ``ablation_episodes``: stop the ablation after about this
     many episodes (whole chunks; its config keeps the full count). ``rl_jitter_copies``: size of the
-    rounding-sensitivity check of :meth:`evaluation` (0: off). ``compile_cache``: see
+    rounding-sensitivity check of :meth:`evaluation` (0: off). ``vessel``: the ship of both trainings
+    and every evaluation (a built-in name or a vessel .json file; the paper's KCS by default; reused
+    runs must have trained it). ``compile_cache``: see
     :func:`compile_cache` (used by :func:`experiments.reproduce.run_all` and the module mains). ``calm_paths`` / ``wind_cases`` / ``random_goal_episodes``: evaluation set (defaults: all).
     """
 
@@ -277,6 +279,7 @@ class Context:
     wind_cases: tuple | None = None
     random_goal_episodes: int = 200
     rl_jitter_copies: int = 8
+    vessel: str = "kcs"
     compile_cache: bool = True
     timings: dict = field(default_factory=dict)
     _summaries: dict = field(default_factory=dict, repr=False)
@@ -315,7 +318,7 @@ class Context:
         """
         from maritime_jax.training.config import TrainConfig
 
-        cfg = TrainConfig().replace(**self.overrides)
+        cfg = TrainConfig(vessel=self.vessel).replace(**self.overrides)
         if which == "expert":
             return cfg
         if which == "ablation":
@@ -337,12 +340,14 @@ class Context:
         """Train ``which`` once (or reuse the given run); returns its run directory."""
         if which in self._summaries:
             return self.run_dir(which)
-        from maritime_jax.training.runs import SUMMARY_FILE, load_run, run_training
+        from maritime_jax.training.runs import SUMMARY_FILE, RunDirError, load_run, run_training
 
         d = self.run_dir(which)
         given = self.expert_run if which == "expert" else self.ablation_run
         if given:
-            load_run(given)  # validates (RunDirError) before anything else runs
+            cfg, _ = load_run(given)  # validates (RunDirError) before anything else runs
+            if self.ship() != self.ship(cfg.vessel):
+                raise RunDirError(f"{given} trained vessel {cfg.vessel!r}, not {self.vessel!r}")
             with open(os.path.join(given, SUMMARY_FILE)) as f:
                 summary = json.load(f)
             say(f"[{which}] reusing the trained run {given}")
@@ -388,6 +393,12 @@ class Context:
             self._policies[which] = load_policy(self.train(which))
         return self._policies[which]
 
+    def ship(self, spec: str | None = None):
+        """The :class:`~maritime_jax.sim.Vessel` of ``spec`` (default: this context's vessel)."""
+        from maritime_jax.sim import get_vessel
+
+        return get_vessel(self.vessel if spec is None else spec)
+
     # ----------------------------------------------------------------------- waypoint evaluation
 
     def case_list(self) -> list[tuple[str, tuple[float, float]]]:
@@ -421,12 +432,13 @@ class Context:
         K, T = int(allc.waypoints.shape[1]), allc.t_max
         singles = [ev.make_cases([p], [w], product=False, pad_waypoints=K, pad_steps=T) for p, w in pairs]
         actor_apply, params = self.policy(which)
-        rl_fn = controllers.rl_controller(actor_apply)
+        vessel = self.ship()
+        rl_fn = controllers.rl_controller(actor_apply, vessel.max_rudder)
         say(f"[evaluate] {len(pairs)} waypoint cases, one at a time: RL policy of the {which} run, then LOS-PD")
         out = {"keys": pairs, "singles": singles}
-        for label, (fn, prm) in (("rl", (rl_fn, params)), ("pd", tuple(controllers.pd_controller()))):
+        for label, (fn, prm) in (("rl", (rl_fn, params)), ("pd", tuple(controllers.pd_controller(vessel.max_rudder)))):
             t0 = time.perf_counter()
-            per = [jax.block_until_ready(ev.run_cases(fn, prm, c)) for c in singles]
+            per = [jax.block_until_ready(ev.run_cases(fn, prm, c, vessel)) for c in singles]
             self.timings[f"evaluate_waypoints_{label}_s"] = round(time.perf_counter() - t0, 2)
             out[label] = [(r, ev.results_to_records(c, r)[0]) for c, r in zip(singles, per)]
         out["rl_jitter"] = [None] * len(pairs)
@@ -435,7 +447,7 @@ class Context:
                 f"perturbed by a relative {JITTER_REL:g}")
             t0 = time.perf_counter()
             batch = jitter_params(params, self.rl_jitter_copies, JITTER_REL)
-            res = jax.block_until_ready(ev.run_policies(rl_fn, batch, allc))
+            res = jax.block_until_ready(ev.run_policies(rl_fn, batch, allc, vessel))
             self.timings["evaluate_rl_jitter_s"] = round(time.perf_counter() - t0, 2)
             d = np.asarray(res.d_rmse, float)
             missed = np.asarray(res.waypoints_missed)
@@ -453,7 +465,7 @@ class Context:
         return out
 
     def lookup(self, path: str, wind: tuple[float, float] = (0.0, 0.0), which: str = "expert") -> dict:
-        """``{"rl", "pd" (records), "rl_track", "pd_track", "waypoints", "rl_jitter"}`` of one case."""
+        """``{"rl", "pd" (records), "rl_track", "pd_track", "waypoints", "rl_jitter", "beam"}`` of one case."""
         from maritime_jax.tasks import tracking as ev
 
         e = self.evaluation(which)
@@ -462,8 +474,9 @@ class Context:
         pd_res, pd_rec = e["pd"][c]
         rl_tr = ev.case_track(e["singles"][c], rl_res, 0)
         pd_tr = ev.case_track(e["singles"][c], pd_res, 0)
+        vessel = self.ship()
         return {"rl": rl_rec, "pd": pd_rec, "rl_track": rl_tr, "pd_track": pd_tr, "waypoints": rl_tr["waypoints"],
-                "rl_jitter": e["rl_jitter"][c]}
+                "rl_jitter": e["rl_jitter"][c], "beam": vessel.B / vessel.L}
 
 
 JITTER_REL = 1e-6
@@ -514,9 +527,9 @@ def rl_pd_panel(case: dict, title: str, wind_speed: float = 0.0, wind_dir: float
 
     tracks = [
         TrackLine(case["rl_track"]["position"], case["rl_track"]["psi"], label="DDPG (RL)",
-                  d_rmse=case["rl"]["d_rmse"], color="tab:red"),
+                  d_rmse=case["rl"]["d_rmse"], color="tab:red", beam=case["beam"]),
         TrackLine(case["pd_track"]["position"], case["pd_track"]["psi"], label="LOS-PD",
-                  d_rmse=case["pd"]["d_rmse"], color="tab:green", linestyle="-."),
+                  d_rmse=case["pd"]["d_rmse"], color="tab:green", linestyle="-.", beam=case["beam"]),
     ]
     return Panel(case["waypoints"], tracks, title=title, wind_speed=wind_speed, wind_dir=wind_dir)
 

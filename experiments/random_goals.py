@@ -55,7 +55,7 @@ def _compiled(policy, max_steps: int):
 
 
 @functools.lru_cache(maxsize=8)
-def _rl_or_pd_policy(actor_apply):
+def _rl_or_pd_policy(actor_apply, max_rudder: float):
     def policy(params, obs):
         import jax.numpy as jnp
 
@@ -63,14 +63,16 @@ def _rl_or_pd_policy(actor_apply):
 
         actor_params, los_params, use_rl = params
         a_rl = jnp.reshape(actor_apply(actor_params, obs), ())
-        a_pd = guidance.rudder_to_action(guidance.los_pd(obs, los_params))
+        a_pd = guidance.rudder_to_action(guidance.los_pd(obs, los_params, max_rudder), max_rudder)
         return jnp.where(use_rl, a_rl, a_pd)
 
     return policy
 
 
-def evaluate(actor_apply, actor_params, n: int, seed: int, max_steps: int, substeps: int) -> dict[str, dict]:
-    """The RL actor and LOS-PD on the same ``n`` random destinations: ``{"rl": outcome, "pd": outcome}``."""
+def evaluate(actor_apply, actor_params, n: int, seed: int, max_steps: int, substeps: int,
+             vessel) -> dict[str, dict]:
+    """The RL actor and LOS-PD steering ``vessel`` to the same ``n`` random destinations:
+    ``{"rl": outcome, "pd": outcome}``."""
     import jax
     import jax.numpy as jnp
 
@@ -78,10 +80,12 @@ def evaluate(actor_apply, actor_params, n: int, seed: int, max_steps: int, subst
     from maritime_jax.control import controllers
 
     keys = jax.random.split(jax.random.PRNGKey(seed), n)
-    p = env.EnvParams(max_steps=max_steps, substeps=substeps)
-    one = lambda flag: (actor_params, controllers.pd_controller().params, jnp.asarray(flag))  # noqa: E731
+    p = env.EnvParams(vessel=vessel, max_steps=max_steps, substeps=substeps)
+    los = controllers.pd_controller(vessel.max_rudder).params
+    one = lambda flag: (actor_params, los, jnp.asarray(flag))  # noqa: E731
     batch = jax.tree_util.tree_map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]), one(True), one(False))
-    out = jax.device_get(jax.block_until_ready(_compiled(_rl_or_pd_policy(actor_apply), max_steps)(batch, keys, p)))
+    policy = _rl_or_pd_policy(actor_apply, float(vessel.max_rudder))
+    out = jax.device_get(jax.block_until_ready(_compiled(policy, max_steps)(batch, keys, p)))
     return {label: {k: np.asarray(v)[i] for k, v in out.items()} for i, label in enumerate(("rl", "pd"))}
 
 
@@ -146,7 +150,7 @@ def run(ctx: common.Context) -> dict:
     n, seed = ctx.random_goal_episodes, common.RANDOM_GOAL_SEED
     common.say(f"[random_goals] {n} fresh destinations (seed {seed}), RL actor without noise and LOS-PD")
     t0 = time.perf_counter()
-    both = evaluate(actor_apply, params, n, seed, cfg.max_steps, cfg.substeps)
+    both = evaluate(actor_apply, params, n, seed, cfg.max_steps, cfg.substeps, ctx.ship(cfg.vessel))
     outs = {"DDPG (RL)": both["rl"], "LOS-PD": both["pd"]}
     ctx.timings["random_goals_s"] = round(time.perf_counter() - t0, 2)
     f = _plot(ctx.path(NAME, "random_goals.png"), outs, cfg.max_steps)

@@ -163,10 +163,10 @@ def test_track_panels(tmp_path):
 
     wp = np.array([[0.0, 0.0], [5.0, 0.0], [10.0, 3.0]])
     th = np.linspace(0, 1, 30)
-    a = plots.TrackLine(np.stack([10 * th, 3 * th**2], 1), np.zeros(30), label="RL", d_rmse=0.1)
+    a = plots.TrackLine(np.stack([10 * th, 3 * th**2], 1), np.zeros(30), label="RL", d_rmse=0.1, beam=0.14)
     b = plots.TrackLine(np.stack([10 * th, 3 * th**3], 1), np.zeros(30), label="PD", d_rmse=0.2, linestyle="--")
     f = plots.save_track_panels(tmp_path / "fig" / "panels.png",
                                 [plots.Panel(wp, [a, b], "calm"), plots.Panel(wp, [a], "wind", 3.0, 0.5)])
     assert open(f, "rb").read(8) == PNG
-    hull = plots.hull_outline(2.0, 1.0, math.pi / 2)
+    hull = plots.hull_outline(2.0, 1.0, math.pi / 2, 32.2 / 230)
     assert np.ptp(hull[:, 1]) == pytest.approx(1.0) and np.ptp(hull[:, 0]) == pytest.approx(32.2 / 230)

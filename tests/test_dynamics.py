@@ -1,7 +1,8 @@
 """Behaviour of the JAX dynamics: jit/vmap/batching/pytree semantics, the operating envelope, wind
 physics, the rudder actuator, and the benchmark's scipy baseline model.
 
-Accuracy against the spec and the float64 oracle is in ``test_dynamics_accuracy.py``.
+Accuracy against the spec and the float64 reference is in ``test_dynamics_accuracy.py``. Here
+``oracle`` is :class:`maritime_jax.sim.reference.Reference` of KCS (float64, DOP853).
 """
 
 from __future__ import annotations
@@ -22,9 +23,12 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy.integrate import solve_ivp
 
-import oracle
 from maritime_jax import sim as dyn
 from maritime_jax.sim import fastmath, mmg
+from maritime_jax.sim.reference import Reference
+
+oracle = Reference(dyn.KCS)
+MAX_RUDDER = dyn.KCS.max_rudder
 
 def random_inputs(n, seed=1234):
     """``n`` varied in-envelope states ``(n, 7)`` and per-ship delta_c, wind speed, wind direction."""
@@ -32,7 +36,7 @@ def random_inputs(n, seed=1234):
     s = np.stack([
         rng.uniform(0.3, 1.4, n), rng.uniform(-0.3, 0.3, n), rng.uniform(-0.8, 0.8, n),
         rng.uniform(-5, 5, n), rng.uniform(-5, 5, n), rng.uniform(-7, 7, n),
-        rng.uniform(-dyn.MAX_RUDDER, dyn.MAX_RUDDER, n),
+        rng.uniform(-MAX_RUDDER, MAX_RUDDER, n),
     ], axis=-1).astype(np.float32)
     dc = rng.uniform(-1.0, 1.0, n).astype(np.float32)  # beyond ±35° on purpose: it is clipped
     ws = rng.uniform(0.0, 3.0, n).astype(np.float32)
@@ -43,7 +47,7 @@ def random_inputs(n, seed=1234):
 
 def forces_from_accel(acc):
     """Body forces ``(X, Y, N)`` from ``(u_dot, v_dot, r_dot)`` with the oracle's mass matrix."""
-    return oracle.MASS @ np.asarray(acc, np.float64)
+    return oracle.mass @ np.asarray(acc, np.float64)
 
 
 # --- jit / eager, vmap, batching, pytrees ------------------------------------------------------------
@@ -113,7 +117,7 @@ def _arr(lo, hi, n=32):
 
 @settings(max_examples=int(os.environ.get("HYP_EXAMPLES", "200")), deadline=None)  # 3000 also pass
 @given(u=_arr(0.05, 1.5), v=_arr(-0.5, 0.5), r=_arr(-1.5, 1.5), psi=_arr(-1e3, 1e3),
-       delta=_arr(-dyn.MAX_RUDDER, dyn.MAX_RUDDER), delta_c=_arr(-1e6, 1e6), wind_speed=_arr(0.0, 10.0),
+       delta=_arr(-MAX_RUDDER, MAX_RUDDER), delta_c=_arr(-1e6, 1e6), wind_speed=_arr(0.0, 10.0),
        wind_dir=_arr(-1e3, 1e3))
 def test_finite_over_the_operating_envelope(u, v, r, psi, delta, delta_c, wind_speed, wind_dir):
     """32 ships per example, one ``step`` and one ``derivatives`` call: all outputs finite."""
@@ -124,7 +128,7 @@ def test_finite_over_the_operating_envelope(u, v, r, psi, delta, delta_c, wind_s
     d = np.asarray(dyn.derivatives(s, *args))
     assert np.all(np.isfinite(out)), s[~np.all(np.isfinite(out), -1)]
     assert np.all(np.isfinite(d)), s[~np.all(np.isfinite(d), -1)]
-    assert np.all(np.abs(out[:, 6]) <= dyn.MAX_RUDDER + 1e-6)
+    assert np.all(np.abs(out[:, 6]) <= MAX_RUDDER + 1e-6)
 
 
 @pytest.mark.parametrize("index,value,name", [
@@ -178,7 +182,7 @@ def test_stiffness_bound_covers_the_jacobian_spectrum():
     n = 400
     s = np.stack([np.where(rng.random(n) < 0.5, rng.uniform(0.05, 0.3, n), rng.uniform(0.05, 1.5, n)),
                   rng.uniform(-0.5, 0.5, n), rng.uniform(-1.5, 1.5, n), np.zeros(n), np.zeros(n),
-                  rng.uniform(-7, 7, n), rng.uniform(-dyn.MAX_RUDDER, dyn.MAX_RUDDER, n)], -1)
+                  rng.uniform(-7, 7, n), rng.uniform(-MAX_RUDDER, MAX_RUDDER, n)], -1)
     ws = np.where(rng.random(n) < 0.5, 0.0, rng.uniform(0.0, 10.0, n))
     wd = rng.uniform(-4, 4, n)
     rho = np.asarray(mmg.stiffness(*(jnp.asarray(s[:, i], jnp.float32) for i in range(3)),
@@ -276,7 +280,8 @@ def test_beam_wind_turns_the_bow_away_from_the_wind():
 def test_rudder_response_matches_ode_integration(delta0, delta_c):
     d0, dc = math.radians(delta0), math.radians(delta_c)
     t = np.linspace(0.0, 0.6, 61)
-    sol = solve_ivp(lambda _t, d: [min(max((dc - d[0]) / oracle.T_RUDDER, -oracle.RUDDER_RATE), oracle.RUDDER_RATE)],
+    T_R, rate = 0.1, 5.0 * (math.pi / 180.0) * 230.0 / (0.26 * math.sqrt(9.80665 * 230.0))  # spec
+    sol = solve_ivp(lambda _t, d: [min(max((dc - d[0]) / T_R, -rate), rate)],
                     (0.0, 0.6), [d0], method="DOP853", rtol=1e-12, atol=1e-13, t_eval=t, max_step=1e-3)
     got = np.asarray(dyn.rudder_response(jnp.float32(d0), jnp.float32(dc), jnp.asarray(t, jnp.float32)))
     np.testing.assert_allclose(got, sol.y[0], atol=2e-6)
@@ -286,22 +291,22 @@ def test_rudder_rate_limit_is_5_deg_per_s_full_scale():
     U = 0.26 * math.sqrt(9.80665 * 230.0)
     rate = math.radians(5.0) * 230.0 / U  # rad per unit of L/U_des
     t = np.linspace(0.0, 0.6, 6001)
-    d = np.asarray(dyn.rudder_response(jnp.float32(-dyn.MAX_RUDDER), jnp.float32(dyn.MAX_RUDDER),
+    d = np.asarray(dyn.rudder_response(jnp.float32(-MAX_RUDDER), jnp.float32(MAX_RUDDER),
                                        jnp.asarray(t, jnp.float32)), np.float64)
     slope = np.diff(d) / np.diff(t)
     assert np.max(np.abs(slope)) <= rate * (1 + 1e-3)
     assert np.all(slope >= 0)
     assert slope[:3000] == pytest.approx(rate, rel=1e-3)  # 70 deg to go: slewing at the limit
     # one 0.3 step (5.6 s) from 0 to 35 deg gets no further than 5 deg/s allows
-    one = float(dyn.step(dyn.initial_state(), dyn.MAX_RUDDER)[6])
+    one = float(dyn.step(dyn.initial_state(), MAX_RUDDER)[6])
     assert math.degrees(one) <= 5.0 * 0.3 * 230.0 / U + 1e-4
     assert one > 0.9 * rate * 0.3 > 0  # ... and gets most of the way there
 
 
 def test_step_clips_rudder_command():
     s = np.asarray(dyn.initial_state())
-    np.testing.assert_array_equal(np.asarray(dyn.step(s, 3.0)), np.asarray(dyn.step(s, dyn.MAX_RUDDER)))
-    np.testing.assert_array_equal(np.asarray(dyn.step(s, -3.0)), np.asarray(dyn.step(s, -dyn.MAX_RUDDER)))
+    np.testing.assert_array_equal(np.asarray(dyn.step(s, 3.0)), np.asarray(dyn.step(s, MAX_RUDDER)))
+    np.testing.assert_array_equal(np.asarray(dyn.step(s, -3.0)), np.asarray(dyn.step(s, -MAX_RUDDER)))
 
 
 # --- fast transcendentals used by the step -------------------------------------------------------
@@ -329,14 +334,17 @@ def bench(monkeypatch):
     return importlib.import_module("maritime_jax.bench.sim")
 
 
-def test_bench_scipy_baseline_is_the_same_model(bench):
-    f = bench._scipy_rhs()
-    rng = np.random.default_rng(5)
-    for _ in range(20):
-        s = [rng.uniform(0.1, 1.5), rng.uniform(-0.5, 0.5), rng.uniform(-1.5, 1.5), 0.0, 0.0,
-             rng.uniform(-7, 7), rng.uniform(-0.6, 0.6)]
-        dc, ws, wd = rng.uniform(-0.6, 0.6), rng.choice([0.0, rng.uniform(0.1, 5.0)]), rng.uniform(-4, 4)
-        np.testing.assert_allclose(f(0.0, s, dc, ws, wd), oracle.derivatives(s, dc, ws, wd), rtol=1e-9, atol=1e-12)
+@pytest.mark.parametrize("vessel", [dyn.KCS, dyn.KVLCC2], ids=lambda v: v.name)
+def test_bench_scipy_baseline_is_the_same_model(bench, vessel):
+    """The scipy baseline (the float64 reference at RK45 rtol 1e-6) and the float32 JAX step sail the
+    same 40 steps of the benchmark's rudder and wind to the same state."""
+    res = bench.bench_scipy(steps=40, vessel=vessel)
+    s = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0], np.float32)
+    for k in range(40):
+        s = np.asarray(dyn.step(s, vessel.max_rudder * math.sin(bench.RUDDER_OMEGA * k + 1.0), 0.5, 2.0,
+                                vessel=vessel))
+    assert res["vessel"] == vessel.name and abs(s[2]) > 0.1  # it turned
+    np.testing.assert_allclose(res["final_state"], s, atol=2e-3)
 
 
 def test_bench_sim_small_run(bench):
@@ -365,7 +373,7 @@ def test_bench_rollout_blocks_equal_one_batch(bench):
     # ... and both equal 30 calls of the public step with the same rudder command
     s = np.stack(state, -1)
     for k in range(30):
-        s = np.asarray(dyn.step(s, dyn.MAX_RUDDER * np.sin(bench.RUDDER_OMEGA * k + np.asarray(args[0])),
+        s = np.asarray(dyn.step(s, MAX_RUDDER * np.sin(bench.RUDDER_OMEGA * k + np.asarray(args[0])),
                                 args[1], args[2]))
     np.testing.assert_allclose(np.stack(one, -1), s, rtol=2e-5, atol=2e-5)
 

@@ -1,7 +1,8 @@
-"""Accuracy of the float32 JAX simulator against the spec's reference figures and a float64 oracle.
+"""Accuracy of the float32 JAX simulator (KCS) against the spec's reference figures and the float64 reference.
 
-The oracle (``tests/oracle.py``) is an independent transcription of ``kcs_mmg.md`` integrated by
-scipy DOP853 at rtol 1e-10 with the rudder as an ODE state. Every manoeuvre is run step by step
+The oracle is :class:`maritime_jax.sim.reference.Reference` of KCS: the spec's literal equations
+(not the JAX model's algebra) integrated by scipy DOP853 at rtol 1e-10 with the rudder as an ODE
+state; that it reproduces the spec's printed figures is tested first. Every manoeuvre is run step by step
 with ``delta_c`` held over each 0.3 step and changed only at step boundaries, by the same Python
 controller for the oracle and for :func:`maritime_jax.sim.step`, so both see the identical
 discrete protocol.
@@ -26,8 +27,11 @@ import math
 import numpy as np
 import pytest
 
-import oracle
 from maritime_jax import sim as dyn
+from maritime_jax.sim.reference import Reference
+
+oracle = Reference(dyn.KCS)
+MAX_RUDDER = dyn.KCS.max_rudder
 
 START = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 SPEC_100 = {  # spec "Reference figures": state after 100 steps of ±35°
@@ -96,7 +100,7 @@ def zigzag(step_fn, angle_deg, sign):
 def run_all(step_fn):
     out = {}
     for sign in (+1, -1):
-        traj = oracle.rollout(START, lambda k, s, sg=sign: sg * dyn.MAX_RUDDER, TURN_STEPS, step_fn=step_fn)
+        traj = oracle.rollout(START, lambda k, s, sg=sign: sg * MAX_RUDDER, TURN_STEPS, step_fn=step_fn)
         out[("turn", sign)] = traj
         out[("turn_metrics", sign)] = turning_metrics(traj)
     for angle, sign in ZIGZAGS:

@@ -49,7 +49,8 @@ _step = jax.jit(lambda s, a: env.step(None, s, a, PARAMS))
 
 
 def expert_action(obs):
-    return guidance.rudder_to_action(guidance.los_pd(obs))
+    mr = env.EnvParams().vessel.max_rudder
+    return guidance.rudder_to_action(guidance.los_pd(obs, guidance.LOSParams(), mr), mr)
 
 
 _expert_action = jax.jit(expert_action)

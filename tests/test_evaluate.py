@@ -36,12 +36,12 @@ def main_cases():
 
 @pytest.fixture(scope="module")
 def pd_results(main_cases):
-    return jax.block_until_ready(ev.run_cases(*controllers.pd_controller(), main_cases))
+    return jax.block_until_ready(ev.run_cases(*controllers.pd_controller(sim.KCS.max_rudder), main_cases, sim.KCS))
 
 
 @pytest.fixture(scope="module")
 def ilos_results(main_cases):
-    return jax.block_until_ready(ev.run_cases(*controllers.ilos_controller(), main_cases))
+    return jax.block_until_ready(ev.run_cases(*controllers.ilos_controller(sim.KCS.max_rudder), main_cases, sim.KCS))
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,7 @@ def pd_records(main_cases, pd_results):
 @pytest.fixture(scope="module")
 def ellipse_alone():
     cases = ev.make_cases(["ellipse-port"])
-    return cases, ev.run_cases(*controllers.pd_controller(), cases)
+    return cases, ev.run_cases(*controllers.pd_controller(sim.KCS.max_rudder), cases, sim.KCS)
 
 
 # ----------------------------------------------------------------------------- independent reference
@@ -109,7 +109,7 @@ def reference_rollout(controller, params, path, wind):
 def test_engine_matches_python_reference(main_cases, pd_results, ilos_results, name, wind, which):
     c = _index(name, wind)
     res = pd_results if which == "pd" else ilos_results
-    ctrl = controllers.pd_controller() if which == "pd" else controllers.ilos_controller()
+    ctrl = (controllers.pd_controller if which == "pd" else controllers.ilos_controller)(sim.KCS.max_rudder)
     ref = reference_rollout(ctrl.apply, ctrl.params, get_path(name), wind)
     assert int(res.steps[c]) == ref["steps"]
     assert int(res.waypoints_reached[c]) == ref["reached"]
@@ -206,10 +206,10 @@ def test_rl_controller_maps_action_to_rudder(ellipse_alone):
     cases, alone = ellipse_alone
 
     def actor_apply(p, obs):  # a "policy" that is the PD expert in [-1, 1] units, shape (1,)
-        return (guidance.los_pd(obs, p) / sim.MAX_RUDDER)[None]
+        return (guidance.los_pd(obs, p, sim.KCS.max_rudder) / sim.KCS.max_rudder)[None]
 
-    assert controllers.rl_controller(actor_apply) is controllers.rl_controller(actor_apply)  # cached: one compilation
-    res = ev.run_cases(controllers.rl_controller(actor_apply), guidance.LOSParams(), cases)
+    assert controllers.rl_controller(actor_apply, sim.KCS.max_rudder) is controllers.rl_controller(actor_apply, sim.KCS.max_rudder)  # cached: one compilation
+    res = ev.run_cases(controllers.rl_controller(actor_apply, sim.KCS.max_rudder), guidance.LOSParams(), cases, sim.KCS)
     _assert_same_case(alone, 0, res, 0)
 
 
@@ -232,7 +232,7 @@ def scripted():
         get_path("straight"),
     ]
     cases = ev.make_cases(synthetic)
-    res = ev.run_policies(constant_rudder, jnp.array([0.0, sim.MAX_RUDDER]), cases)
+    res = ev.run_policies(constant_rudder, jnp.array([0.0, sim.KCS.max_rudder]), cases, sim.KCS)
     assert res.d_rmse.shape == (2, 5)
     zero, hard = (jax.tree_util.tree_map(lambda a, k=k: a[k], res) for k in range(2))
     return cases, zero, hard
@@ -261,7 +261,7 @@ def test_hard_over_fails_and_metrics_say_so(scripted):
     assert rec["d_rmse"] > 1.0  # circling left of the line (tactical diameter ~3.3 L)
     assert bool(np.all(np.asarray(hard.track.active[4])))
     assert np.all(np.abs(np.asarray(hard.track.position[4])) < 4.0)  # it never got anywhere
-    np.testing.assert_allclose(np.asarray(hard.track.delta_c[4]), sim.MAX_RUDDER)
+    np.testing.assert_allclose(np.asarray(hard.track.delta_c[4]), sim.KCS.max_rudder)
     # Hard over also fails the synthetic paths that zero rudder completes.
     assert not np.any(np.asarray(hard.completed)[:3])
 
@@ -314,10 +314,18 @@ def test_waypoint_passing_logic(scripted, straight_run_x):
 # ----------------------------------------------------------------------------- input validation
 
 
-@pytest.mark.parametrize("wind", [(10.5, 0.0), (-1.0, 0.0), (float("nan"), 0.0), (3.0, float("inf"))])
+@pytest.mark.parametrize("wind", [(-1.0, 0.0), (float("nan"), 0.0), (3.0, float("inf"))])
 def test_bad_wind_raises(wind):
     with pytest.raises(ValueError):
         ev.make_cases(["straight"], [wind])
+
+
+def test_wind_above_the_vessel_envelope_raises():
+    cases = ev.make_cases(["straight"], [(10.5, 0.0)])  # the cases are vessel-free; the vessel bounds the wind
+    with pytest.raises(ValueError, match=r"wind speed 10.5 is outside the dynamics envelope \[0, 10\] U of vessel kcs"):
+        ev.run_cases(*controllers.pd_controller(sim.KCS.max_rudder), cases, sim.KCS)
+    with pytest.raises(ValueError, match="outside the dynamics envelope"):
+        ev.check_wind(10.5, 0.0, max_wind=sim.KCS.wind_max)
 
 
 def test_make_cases_product_and_zip():

@@ -29,6 +29,7 @@ import sys
 import numpy as np
 import pytest
 
+from maritime_jax import sim
 from maritime_jax.control import controllers
 from maritime_jax.training import sweep
 from maritime_jax.training.config import TRACED_FIELDS, TrainConfig
@@ -257,7 +258,8 @@ def test_cli_writes_sweep_files(tmp_path, swept, capsys):
     # The saved actor of a member re-evaluates to the recorded d_RMSE.
     apply, params = sweep.load_member_policy(str(out), 3)
     np.testing.assert_array_equal(np.asarray(params), swept.actors[3])
-    res = tracking.run_cases(controllers.rl_controller(apply), params, tracking.make_cases(["eight-bottom-first"]))
+    res = tracking.run_cases(controllers.rl_controller(apply, sim.KCS.max_rudder), params,
+                             tracking.make_cases(["eight-bottom-first"]), sim.KCS)
     d = s["member_results"][3]["eval"]["eight-bottom-first"]["d_rmse"]
     np.testing.assert_allclose(float(res.d_rmse[0]), d, rtol=1e-5)
 

@@ -1,10 +1,11 @@
 """Simulator throughput benchmark (``maritime-jax bench sim``) and its scipy baseline.
 
-:func:`bench_sim` advances ``ships`` independent KCS ships for ``steps`` environment steps of 0.3
-(float32, structure of arrays: seven ``(ships,)`` arrays) in one jitted ``lax.scan`` over
-:func:`maritime_jax.sim.step_soa`, with the ship axis sharded over CPU devices, and reports
-ship-steps per second. :func:`bench_scipy` times the same model for one ship with scipy
-``solve_ivp`` (one fresh solve per step, the way a per-step Python simulator runs it).
+:func:`bench_sim` advances ``ships`` independent ships of one vessel (default KCS) for ``steps``
+environment steps of 0.3 (float32, structure of arrays: seven ``(ships,)`` arrays) in one jitted
+``lax.scan`` over :func:`maritime_jax.sim.step_soa`, with the ship axis sharded over CPU devices, and
+reports ship-steps per second. :func:`bench_scipy` times the float64 reference model
+(:mod:`maritime_jax.sim.reference`) of the same vessel for one ship with scipy ``solve_ivp`` (one
+fresh solve per step, the way a per-step Python simulator runs it).
 
 Host-device setup (decided here, documented in ``benchmarks/README.md``): XLA's CPU backend is one
 device by default, which can only use several cores by splitting each loop fusion into parallel tasks
@@ -34,7 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from maritime_jax.sim import DEFAULT_SUBSTEPS, DT, KCS, MAX_RUDDER, derive, step_soa
+from maritime_jax.sim import DEFAULT_SUBSTEPS, DT, KCS, Vessel, step_soa
+from maritime_jax.sim.reference import Reference
 
 _FORCE_FLAG = "--xla_force_host_platform_device_count"
 _WIDTH_FLAG = "--xla_cpu_prefer_vector_width"
@@ -94,7 +96,7 @@ BLOCK = 4096
 """Ships per cache block: larger local batches are stepped as a ``lax.map`` over blocks of this size."""
 
 
-def _rollout_fn(steps: int, substeps: int, block: int = BLOCK):
+def _rollout_fn(steps: int, substeps: int, block: int = BLOCK, vessel: Vessel = KCS):
     """``(state, phase, wind_speed, wind_dir) -> state`` after ``steps`` steps; all ``(n,)`` float32.
 
     Every step advances all ``n`` ships; when ``n`` is a multiple of ``block`` larger than it, the step
@@ -104,8 +106,8 @@ def _rollout_fn(steps: int, substeps: int, block: int = BLOCK):
 
     def step_block(s, k, phase, wind_speed, wind_dir):
         # Per-ship sinusoidal full-scale rudder command: data dependent, so nothing is folded.
-        delta_c = MAX_RUDDER * jnp.sin(RUDDER_OMEGA * k + phase)
-        return step_soa(*s, delta_c, wind_speed, wind_dir, KCS, DT, substeps)
+        delta_c = vessel.max_rudder * jnp.sin(RUDDER_OMEGA * k + phase)
+        return step_soa(*s, delta_c, wind_speed, wind_dir, vessel, DT, substeps)
 
     def run(state, phase, wind_speed, wind_dir):
         n = phase.shape[0]
@@ -129,11 +131,12 @@ def _rollout_fn(steps: int, substeps: int, block: int = BLOCK):
 
 
 def bench_sim(ships: int, steps: int, substeps: int | None = None, devices: int | None = None,
-              repeats: int = 3) -> dict:
+              repeats: int = 3, vessel: Vessel = KCS) -> dict:
     """Ship-steps per second of ``ships`` ships x ``steps`` steps (float32, one jitted scan).
 
-    Ships start in straight running at design speed with varied headings, a per-ship wind
-    (speed 0..1 U_des, any direction) and a per-ship sinusoidal +-35 deg rudder command. The ship
+    Ships of ``vessel`` (closed over: its constants fold into the program) start in straight running
+    at the speed unit with varied headings, a per-ship wind (speed 0..1 U, any direction) and a
+    per-ship sinusoidal rudder command over the full +-``max_rudder``. The ship
     axis is sharded over the first ``devices`` of ``jax.devices()`` (default: all) and padded to a
     multiple of it (padding ships are not counted); a device with more than :data:`BLOCK` ships steps
     them in blocks (see :func:`_rollout_fn`). State buffers are donated; compile time is
@@ -170,7 +173,7 @@ def bench_sim(ships: int, steps: int, substeps: int | None = None, devices: int 
     # shard_map: every device runs the whole scan on its own ships, so the sub-step while-loop's
     # "all ships done?" test is local and a step needs no cross-device communication.
     spec = PartitionSpec("ships")
-    local = jax.shard_map(_rollout_fn(steps, substeps), mesh=mesh, in_specs=(spec, spec, spec, spec),
+    local = jax.shard_map(_rollout_fn(steps, substeps, vessel=vessel), mesh=mesh, in_specs=(spec, spec, spec, spec),
                           out_specs=spec)
     run = jax.jit(local, in_shardings=(shard, shard, shard, shard), out_shardings=shard, donate_argnums=0)
     t0 = time.perf_counter()
@@ -189,6 +192,7 @@ def bench_sim(ships: int, steps: int, substeps: int | None = None, devices: int 
     best = min(times)
     return {
         "ship_steps_per_s": ships * steps / best,
+        "vessel": vessel.name,
         "ships": ships,
         "padded_ships": padded,
         "steps": steps,
@@ -220,67 +224,29 @@ def _loadavg():
         return None
 
 
-def _scipy_rhs(vessel=KCS):
-    """Pure-Python float64 ``f(t, s, delta_c, wind_speed, wind_dir)`` of the 7-state model."""
-    p = vessel
-    k = {name: float(val) for name, val in derive(vessel)._asdict().items()}
-    kp_J = k["kp_J"]
-    xp_scale, gain, rate, air = k["xp_scale"], k["rudder_gain"], k["rudder_rate"], k["air"]
-    inv_m11, m, mxG = k["inv_m11"], k["m"], k["mxG"]
-    M22, M23, M33 = k["Minv22"], k["Minv23"], k["Minv33"]
-    atan2, sin, cos, sqrt = math.atan2, math.sin, math.cos, math.sqrt
+def bench_scipy(steps: int = 200, method: str = "RK45", rtol: float = 1e-6, atol: float = 1e-9,
+                vessel: Vessel = KCS) -> dict:
+    """Ship-steps per second of one ship of ``vessel`` simulated with scipy ``solve_ivp`` (float64).
 
-    def f(_t, s, delta_c, ws, wd):
-        u, v, r, _x, _y, psi, delta = s
-        beta = atan2(-v, u)
-        XH = p.X0 * u * u + p.Xbb * beta**2 + p.Xbr_my * beta * r + p.Xrr * r * r + p.Xbbbb * beta**4
-        YH = (p.Yb * beta + p.Yr_mx * r + p.Ybbb * beta**3 + p.Ybbr * beta**2 * r + p.Ybrr * beta * r * r
-              + p.Yrrr * r**3)
-        NH = (p.Nb * beta + p.Nr * r + p.Nbbb * beta**3 + p.Nbbr * beta**2 * r + p.Nbrr * beta * r * r
-              + p.Nrrr * r**3)
-        J = kp_J * u
-        KT = p.kt0 + p.kt1 * J + p.kt2 * J * J
-        uR = p.eps * p.one_minus_wP * u * sqrt(
-            p.eta * (1.0 + p.kappa * (sqrt(1.0 + 8.0 * KT / (math.pi * J * J)) - 1.0)) ** 2 + 1.0 - p.eta)
-        vR = (p.gammaR_pos if beta - p.xP * r > 0 else p.gammaR_neg) * (v + p.lR * r)
-        FN = gain * (uR * uR + vR * vR) * sin(delta - atan2(-vR, uR))
-        X = XH + xp_scale * KT - p.one_minus_tR * FN * sin(delta) + m * v * r + mxG * r * r
-        Y = YH - (1.0 + p.aH) * FN * cos(delta) - m * u * r
-        N = NH - (p.xR + p.aH * p.xH) * FN * cos(delta) - mxG * u * r
-        if ws > 0.0:
-            urw, vrw = u - ws * cos(wd - psi), v - ws * sin(wd - psi)
-            q = air * (urw * urw + vrw * vrw)
-            g = atan2(-vrw, -urw)
-            X += cos(g) * p.Ax * q
-            Y += sin(g) * p.Ay * q
-            N += 0.5 * sin(g) * p.Ay * p.L_oa * q
-        dd = min(max((delta_c - delta) / p.T_rudder, -rate), rate)
-        return [X * inv_m11, M22 * Y + M23 * N, M23 * Y + M33 * N,
-                u * cos(psi) - v * sin(psi), u * sin(psi) + v * cos(psi), r, dd]
-
-    return f
-
-
-def bench_scipy(steps: int = 200, method: str = "RK45", rtol: float = 1e-6, atol: float = 1e-9) -> dict:
-    """Ship-steps per second of one ship simulated with scipy ``solve_ivp`` (float64).
-
-    The same model with the rudder as a seventh ODE state, one ``solve_ivp`` per 0.3 step with the
-    command held (restarted at every step, as a per-step Python environment does), the same
-    sinusoidal rudder command and a wind of 0.5 U_des as :func:`bench_sim`.
+    The reference model (:class:`~maritime_jax.sim.reference.Reference`, the rudder as a seventh ODE
+    state), one ``solve_ivp`` per 0.3 step with the command held (restarted at every step, as a
+    per-step Python environment does), the same sinusoidal rudder command and a wind of 0.5 U as
+    :func:`bench_sim` (from heading 0.3, phase 1, wind 0.5 U towards 2 rad; ``final_state`` is the
+    last state).
     """
     from scipy.integrate import solve_ivp
 
     steps = _positive_int("steps", steps)
-    f = _scipy_rhs()
+    f = Reference(vessel).rhs
     s = [1.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0]
     phase, ws, wd = 1.0, 0.5, 2.0
     t0 = time.perf_counter()
     for k in range(steps):
-        dc = MAX_RUDDER * math.sin(RUDDER_OMEGA * k + phase)
+        dc = vessel.max_rudder * math.sin(RUDDER_OMEGA * k + phase)
         sol = solve_ivp(f, (0.0, DT), s, method=method, rtol=rtol, atol=atol, args=(dc, ws, wd))
         s = list(sol.y[:, -1])
     elapsed = time.perf_counter() - t0
-    return {"ship_steps_per_s": steps / elapsed, "steps": steps, "method": method, "rtol": rtol,
-            "atol": atol, "elapsed_s": elapsed, "finite": bool(np.all(np.isfinite(s)))}
+    return {"ship_steps_per_s": steps / elapsed, "vessel": vessel.name, "steps": steps, "method": method, "rtol": rtol,
+            "atol": atol, "elapsed_s": elapsed, "finite": bool(np.all(np.isfinite(s))), "final_state": s}
 
 

@@ -1,6 +1,6 @@
 """``maritime-jax`` command-line launcher.
 
-Subcommands: ``evaluate``, ``train``, ``reproduce``, ``sweep``, ``bench {sim,train,sweep}``.
+Subcommands: ``evaluate``, ``train``, ``reproduce``, ``sweep``, ``bench {sim,train,sweep}``, ``vessels``.
 Bad input prints one line ``maritime-jax: error: ...`` on stderr and exits with code 2, no traceback.
 Parsers are built here; each handler lives in its own module of this package and is imported
 lazily, so ``--help`` is instant.
@@ -13,7 +13,9 @@ import importlib
 import sys
 
 from maritime_jax.cli.errors import CLIError
-from maritime_jax.cli.flags import Parser, add_config_flags, add_threads, finite_float, limit_threads, positive_int
+from maritime_jax.cli.flags import (
+    Parser, add_config_flags, add_threads, add_vessel, finite_float, limit_threads, positive_int,
+)
 
 
 def _add_evaluate(sub):
@@ -33,6 +35,7 @@ def _add_evaluate(sub):
                    help="direction the wind blows towards (rad, from the x-axis)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG per case")
+    add_vessel(p, "the --policy run's vessel, else kcs")
     p.set_defaults(handler="maritime_jax.cli.evaluate:cli_evaluate")
 
 
@@ -47,6 +50,7 @@ def _add_bench(sub):
                    help="shard ships over this many devices (default: all of jax.devices())")
     s.add_argument("--repeats", type=positive_int, default=3)
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    add_vessel(s)
     s.set_defaults(handler="maritime_jax.cli.bench:cli_bench_sim")
     _add_bench_train_sweep(bsub)
 
@@ -90,6 +94,7 @@ def _add_reproduce(sub):
     p.add_argument("--ablation-run", metavar="RUN", default=None,
                    help="reuse this existing pd_episodes=0 training run instead of training one")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_vessel(p, "kcs, the paper's ship")
     add_threads(p, "default 1: the single-ship trainings are latency bound, ~2x faster on one core")
     p.set_defaults(handler="maritime_jax.cli.reproduce:cli_reproduce", default_threads=1)
 
@@ -155,15 +160,25 @@ def _add_bench_train_sweep(bsub):
     w.set_defaults(handler="maritime_jax.cli.bench:cli_bench_sweep")
 
 
+def _add_vessels(sub):
+    p = sub.add_parser("vessels", help="list the built-in vessels, or export one as a vessel .json file",
+                       description="List the built-in vessels. --export NAME FILE.json writes one as a JSON file with "
+                                   "the unit and source of every number; edit it and pass it as --vessel FILE.json.")
+    p.add_argument("--export", nargs=2, metavar=("NAME", "FILE"), default=None,
+                   help="write built-in vessel NAME to FILE (JSON)")
+    p.set_defaults(handler="maritime_jax.cli.vessels:cli_vessels")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="maritime-jax", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser,
-                                metavar="{evaluate,train,reproduce,sweep,bench}")
+                                metavar="{evaluate,train,reproduce,sweep,bench,vessels}")
     _add_evaluate(sub)
     _add_train(sub)
     _add_reproduce(sub)
     _add_sweep(sub)
     _add_bench(sub)
+    _add_vessels(sub)
     return parser
 
 

@@ -8,25 +8,26 @@ from maritime_jax.bench.sim import bench_scipy, bench_sim, configure_host
 from maritime_jax.training.sweep import select_devices, setup_cpu_devices
 from maritime_jax.bench.training import DEFAULT_MEMBERS, DEFAULT_SWEEP_EPISODES, bench_sweep, bench_train
 from maritime_jax.cli.errors import CLIError
-from maritime_jax.cli.flags import config_from_args
+from maritime_jax.cli.flags import config_from_args, resolve_vessel
 
 
 def cli_bench_sim(args) -> int:
     """``maritime-jax bench sim``: run :func:`bench_sim` (+ a short scipy baseline) and print it."""
+    vessel = resolve_vessel(args.vessel or "kcs")
     configure_host()
     try:
         result = bench_sim(args.ships, args.steps, substeps=args.substeps, devices=args.devices,
-                           repeats=args.repeats)
+                           repeats=args.repeats, vessel=vessel)
     except ValueError as e:
         raise CLIError(f"bench sim: {e}") from None
-    scipy = bench_scipy(steps=100)
+    scipy = bench_scipy(steps=100, vessel=vessel)
     result["scipy_ship_steps_per_s"] = scipy["ship_steps_per_s"]
     result["scipy_method"] = f"solve_ivp {scipy['method']} rtol={scipy['rtol']:g} atol={scipy['atol']:g}"
     result["speedup_vs_scipy"] = result["ship_steps_per_s"] / scipy["ship_steps_per_s"]
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"{result['ship_steps_per_s'] / 1e6:.2f} M ship-steps/s ({result['ships']} ships x "
+        print(f"{vessel.name}: {result['ship_steps_per_s'] / 1e6:.2f} M ship-steps/s ({result['ships']} ships x "
               f"{result['steps']} steps, substeps {result['substeps']}, {result['devices']} "
               f"{result['platform']} device(s), compile {result['compile_s']:.2f} s); "
               f"{result['speedup_vs_scipy']:.0f}x scipy {scipy['method']} "

@@ -10,6 +10,7 @@ import time
 import jax
 
 from maritime_jax.cli.errors import CLIError
+from maritime_jax.cli.flags import resolve_vessel
 from maritime_jax.control.controllers import ilos_controller, pd_controller, rl_controller
 from maritime_jax.tasks.paths import PATH_NAMES, get_path, load_waypoints
 from maritime_jax.tasks.tracking import case_track, check_wind, format_table, make_cases, results_to_records, run_cases
@@ -47,6 +48,17 @@ def cli_evaluate(args) -> int:
         except ValueError as e:
             raise CLIError(str(e)) from None
 
+    # Vessel: --vessel, else the policy run's, else KCS.
+    run_config = None
+    if args.policy is not None:
+        from maritime_jax.training.runs import load_config
+
+        try:
+            run_config = load_config(args.policy)
+        except (OSError, ValueError, KeyError) as e:
+            raise CLIError(f"--policy {args.policy}: {e}") from None
+    vessel = resolve_vessel(args.vessel or (run_config.vessel if run_config else "kcs"))
+
     # Winds.
     speeds, dirs = args.wind_speed, args.wind_dir
     if speeds is None and dirs is None:
@@ -58,7 +70,7 @@ def cli_evaluate(args) -> int:
                            f"and {len(dirs)} direction(s)")
         winds = list(zip(speeds, dirs))
     try:
-        winds = [check_wind(*w) for w in winds]
+        winds = [check_wind(*w, max_wind=vessel.wind_max) for w in winds]
     except ValueError as e:
         raise CLIError(str(e)) from None
 
@@ -70,10 +82,11 @@ def cli_evaluate(args) -> int:
             actor_apply, actor_params = load_policy(args.policy)
         except (OSError, ValueError, KeyError) as e:
             raise CLIError(f"--policy {args.policy}: {e}") from None
-        controller, params, label = rl_controller(actor_apply), actor_params, f"policy {args.policy}"
+        controller, params = rl_controller(actor_apply, vessel.max_rudder), actor_params
+        label = f"policy {args.policy}"
     else:
         kind = args.controller or "pd"
-        controller, params = (ilos_controller() if kind == "ilos" else pd_controller())
+        controller, params = (ilos_controller if kind == "ilos" else pd_controller)(vessel.max_rudder)
         label = "ILOS-PD" if kind == "ilos" else "LOS-PD"
 
     try:
@@ -83,7 +96,7 @@ def cli_evaluate(args) -> int:
 
     cases = make_cases(paths, winds)
     t0 = time.perf_counter()
-    results = jax.block_until_ready(run_cases(controller, params, cases))
+    results = jax.block_until_ready(run_cases(controller, params, cases, vessel))
     elapsed = time.perf_counter() - t0
     records = results_to_records(cases, results)
 
@@ -97,14 +110,15 @@ def cli_evaluate(args) -> int:
             plots.save_track_plot(
                 os.path.join(args.out, fname), tr["waypoints"], tr["position"], tr["psi"],
                 d_rmse=rec["d_rmse"], wind_speed=rec["wind_speed"], wind_dir=rec["wind_dir"],
-                title=f"{rec['path']} ({label})",
+                title=f"{rec['path']} ({label}, {vessel.name})", beam=vessel.B / vessel.L,
             )
             rec["plot"] = fname
     for rec in records:
         rec["controller"] = label
+        rec["vessel"] = vessel.name
     with open(os.path.join(args.out, "metrics.json"), "w", encoding="utf-8") as fh:
         json.dump(records, fh, indent=2)
-    print(f"{label}: {len(records)} case(s) in {elapsed:.2f} s (incl. compile)")
+    print(f"{label} on {vessel.name}: {len(records)} case(s) in {elapsed:.2f} s (incl. compile)")
     print(format_table(records))
     print(f"wrote {os.path.join(args.out, 'metrics.json')}")
     return 0

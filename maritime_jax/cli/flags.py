@@ -60,6 +60,11 @@ def config_from_args(args):
                 changes[name] = C.parse_value(name, text)
             except ValueError as e:
                 raise CLIError(str(e)) from None
+    if "vessel" in changes:  # a file is recorded by its absolute path, so the run finds it from anywhere
+        from maritime_jax.sim.vessel_io import is_vessel_file
+
+        if is_vessel_file(changes["vessel"]):
+            changes["vessel"] = os.path.abspath(changes["vessel"])
     try:
         return C.TrainConfig(**changes)
     except ValueError as e:
@@ -86,3 +91,21 @@ def limit_threads(n: int | None) -> None:
     cores = sorted(os.sched_getaffinity(0))
     if n < len(cores):
         os.sched_setaffinity(0, set(cores[:n]))
+
+
+VESSEL_HELP = "a built-in vessel (see 'maritime-jax vessels') or a vessel .json file"
+
+
+def add_vessel(p, default_help="kcs"):
+    """``--vessel NAME|FILE.json`` (for the commands without the training-config flags)."""
+    p.add_argument("--vessel", default=None, metavar="NAME|FILE", help=f"{VESSEL_HELP} (default {default_help})")
+
+
+def resolve_vessel(spec: str):
+    """The vessel of a ``--vessel`` value (CLIError with the valid choices or the file's problem)."""
+    from maritime_jax.sim.vessel_io import get_vessel
+
+    try:
+        return get_vessel(spec)
+    except ValueError as e:
+        raise CLIError(f"--vessel: {e}") from None

@@ -1,7 +1,9 @@
 """The controller interface of waypoint tracking, and the classical and learned controllers.
 
 A controller function is ``apply(params, obs (4,), carry ()) -> (delta_c rad, carry)``; ``carry`` is
-the controller's own state (the ILOS integral; passed through by the others).
+the controller's own state (the ILOS integral; passed through by the others). The rudder limit of the
+vessel (``max_rudder``, rad: the PD saturation and the full scale of a network's action) is part of
+the controller function, fixed when it is built, so parameters stay what they are (gains, weights).
 """
 
 from __future__ import annotations
@@ -19,49 +21,57 @@ ControllerFn = Callable[[Any, jax.Array, jax.Array], tuple[jax.Array, jax.Array]
 
 
 class Controller(NamedTuple):
-    """A controller function and its parameters: ``run_cases(*controller, cases)``."""
+    """A controller function and its parameters: ``run_cases(*controller, cases, vessel)``."""
 
     apply: ControllerFn
     params: Any
 
 
-def pd_apply(params: guidance.LOSParams, obs, carry):
-    """The authors' LOS-PD expert as a controller; the carry is passed through unchanged."""
-    return guidance.los_pd(obs, params), carry
+@functools.lru_cache(maxsize=64)
+def pd_apply(max_rudder: float) -> ControllerFn:
+    """The authors' LOS-PD expert saturated at ``max_rudder`` (rad); the carry is passed through."""
+    def apply(params: guidance.LOSParams, obs, carry):
+        return guidance.los_pd(obs, params, max_rudder), carry
+
+    return apply
 
 
-def ilos_apply(params: guidance.LOSParams, obs, carry):
-    """Fossen's ILOS + PD as a controller; the carry is the integral state ``y_int`` (L·time)."""
-    return guidance.ilos_pd(obs, carry, params)
+@functools.lru_cache(maxsize=64)
+def ilos_apply(max_rudder: float) -> ControllerFn:
+    """Fossen's ILOS + PD saturated at ``max_rudder`` (rad); the carry is the integral ``y_int`` (L·time)."""
+    def apply(params: guidance.LOSParams, obs, carry):
+        return guidance.ilos_pd(obs, carry, params, max_rudder)
+
+    return apply
 
 
-def pd_controller(los_params: guidance.LOSParams | None = None) -> Controller:
-    """LOS-PD with ``los_params`` (default: the authors' K_p 4, K_d 2, Δ 2 L)."""
-    return Controller(pd_apply, guidance.LOSParams() if los_params is None else los_params)
+def pd_controller(max_rudder: float, los_params: guidance.LOSParams | None = None) -> Controller:
+    """LOS-PD with ``los_params`` (default: the authors' K_p 4, K_d 2, Δ 2 L) for a ``max_rudder`` vessel."""
+    return Controller(pd_apply(float(max_rudder)), guidance.LOSParams() if los_params is None else los_params)
 
 
-def ilos_controller(los_params: guidance.LOSParams | None = None) -> Controller:
+def ilos_controller(max_rudder: float, los_params: guidance.LOSParams | None = None) -> Controller:
     """Integral LOS + PD with ``los_params`` (σ = ``los_params.sigma``); integral kept across switches."""
-    return Controller(ilos_apply, guidance.LOSParams() if los_params is None else los_params)
+    return Controller(ilos_apply(float(max_rudder)), guidance.LOSParams() if los_params is None else los_params)
 
 
-def rl_controller(actor_apply: Callable) -> ControllerFn:
+def rl_controller(actor_apply: Callable, max_rudder: float) -> ControllerFn:
     """Controller function for a trained actor ``actor_apply(actor_params, obs (4,)) -> action in [-1, 1]``.
 
-    ``delta_c = action · 35°`` (:func:`guidance.action_to_rudder`). Use as
-    ``run_cases(rl_controller(actor_apply), actor_params, cases)``. Cached per (hashable)
-    ``actor_apply``, so repeated calls reuse the compiled rollout.
+    ``delta_c = action · max_rudder`` (:func:`guidance.action_to_rudder`). Use as
+    ``run_cases(rl_controller(actor_apply, vessel.max_rudder), actor_params, cases, vessel)``. Cached
+    per (hashable) ``actor_apply`` and limit, so repeated calls reuse the compiled rollout.
     """
     try:
-        return _rl_controller_cached(actor_apply)
+        return _rl_controller_cached(actor_apply, float(max_rudder))
     except TypeError:  # unhashable callable: works, but every call compiles afresh
-        return _make_rl_controller(actor_apply)
+        return _make_rl_controller(actor_apply, float(max_rudder))
 
 
-def _make_rl_controller(actor_apply: Callable) -> ControllerFn:
+def _make_rl_controller(actor_apply: Callable, max_rudder: float) -> ControllerFn:
     def apply(actor_params, obs, carry):
         action = jnp.reshape(actor_apply(actor_params, obs), ())
-        return guidance.action_to_rudder(action), carry
+        return guidance.action_to_rudder(action, max_rudder), carry
 
     return apply
 

@@ -3,16 +3,16 @@
 The observation (spec ``task.md``) of a ship against a segment ``origin -> goal`` is
 ``[e, chi_e, d, r]``: signed cross-track error (L, positive when the ship is left of the segment),
 course-angle error (rad, ground-velocity direction minus the bearing to the goal, wrapped to
-[-pi, pi]), distance to the goal (L) and yaw rate (U_des/L). All functions are elementwise over
-leading batch axes and jittable.
+[-pi, pi]), distance to the goal (L) and yaw rate (U/L). All functions are elementwise over
+leading batch axes and jittable. Rudder commands are saturated at ``max_rudder`` (rad), the vessel's
+rudder limit (:attr:`maritime_jax.sim.Vessel.max_rudder`), which is also the full scale of the
+networks' action in [-1, 1].
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 from flax import struct
-
-from maritime_jax.sim import MAX_RUDDER
 
 OBS_DIM = 4
 
@@ -48,8 +48,8 @@ def observe(state, origin, goal):
 class LOSParams:
     """Gains of the LOS-PD expert (the authors' published settings by default).
 
-    ``kp`` (1), ``kd`` (L/U_des), ``lookahead`` Δ (L), ``sigma`` the ILOS integral gain (1/L),
-    ``dt`` the integrator's step (L/U_des).
+    ``kp`` (1), ``kd`` (L/U), ``lookahead`` Δ (L), ``sigma`` the ILOS integral gain (1/L),
+    ``dt`` the integrator's step (L/U).
     """
 
     kp: float = 4.0
@@ -59,19 +59,19 @@ class LOSParams:
     dt: float = 0.3
 
 
-def los_pd(obs, params: LOSParams = LOSParams()):
+def los_pd(obs, params: LOSParams, max_rudder):
     """The authors' LOS guidance + PD heading control: commanded rudder (rad) from ``obs``.
 
     ``along = sqrt(d² + e²)``, ``eps = chi_e + atan2(e, Δ) - atan2(e, along)``,
-    ``delta_c = clip(-kp·eps - kd·r, ±35°)``.
+    ``delta_c = clip(-kp·eps - kd·r, ±max_rudder)``.
     """
     e, chi_e, d, r = obs[..., 0], obs[..., 1], obs[..., 2], obs[..., 3]
     along = jnp.sqrt(d * d + e * e)
     eps = chi_e + jnp.arctan2(e, params.lookahead) - jnp.arctan2(e, along)
-    return jnp.clip(-params.kp * eps - params.kd * r, -MAX_RUDDER, MAX_RUDDER)
+    return jnp.clip(-params.kp * eps - params.kd * r, -max_rudder, max_rudder)
 
 
-def ilos_pd(obs, y_int, params: LOSParams = LOSParams()):
+def ilos_pd(obs, y_int, params: LOSParams, max_rudder):
     """Fossen's integral LOS + PD: returns ``(delta_c, y_int_next)``.
 
     ``psi_d = pi_p - atan((e + sigma·y_int)/Δ)`` and ``y_int_dot = Δ·e/((e + sigma·y_int)² + Δ²)``
@@ -82,17 +82,17 @@ def ilos_pd(obs, y_int, params: LOSParams = LOSParams()):
     a = jnp.sqrt(jnp.maximum(d * d - e * e, 0.0))
     ye = e + params.sigma * y_int
     eps = wrap_angle(chi_e - jnp.arctan2(e, a) + jnp.arctan(ye / params.lookahead))
-    delta_c = jnp.clip(-params.kp * eps - params.kd * r, -MAX_RUDDER, MAX_RUDDER)
+    delta_c = jnp.clip(-params.kp * eps - params.kd * r, -max_rudder, max_rudder)
     y_int = y_int + params.dt * params.lookahead * e / (ye * ye + params.lookahead**2)
     return delta_c, y_int
 
 
-def rudder_to_action(delta_c):
-    """Rudder command (rad) to the networks' action in [-1, 1]."""
-    return delta_c / MAX_RUDDER
+def rudder_to_action(delta_c, max_rudder):
+    """Rudder command (rad) to the networks' action in [-1, 1] (``max_rudder``: the vessel's limit)."""
+    return delta_c / max_rudder
 
 
-def action_to_rudder(action):
-    """Network action in [-1, 1] to the rudder command (rad), clipped to ±35°."""
-    return jnp.clip(action, -1.0, 1.0) * MAX_RUDDER
+def action_to_rudder(action, max_rudder):
+    """Network action in [-1, 1] to the rudder command (rad), clipped to ``±max_rudder``."""
+    return jnp.clip(action, -1.0, 1.0) * max_rudder
 

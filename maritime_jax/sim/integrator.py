@@ -1,11 +1,11 @@
 """The 3-DOF MMG model integrated in time: exact rudder lag, stiffness-adaptive RK4 (pure JAX).
 
-Everything is non-dimensional (spec ``kcs_mmg.md``): lengths in L, speeds in U_des, time in
-L/U_des, forces in 0.5·rho·L·d·U_des², moments in 0.5·rho·L²·d·U_des².
+Everything is non-dimensional: lengths in L, speeds in the vessel's speed unit U (KCS: U_des, KVLCC2:
+U0), time in L/U, forces in 0.5·rho·L·d·U², moments in 0.5·rho·L²·d·U².
 
 State ``s = [u, v, r, x, y, psi, delta]`` (shape ``(..., 7)``): surge, sway, yaw rate (body frame),
 earth-frame position, heading, actual rudder angle (rad). Input: commanded rudder ``delta_c`` (rad),
-clipped to ±35°. Wind: speed ``V_w`` (in U_des) and the direction it blows towards (rad, from the
+clipped to the vessel's ``max_rudder``. Wind: speed ``V_w`` (in U) and the direction it blows towards (rad, from the
 earth x-axis).
 
 Integration (:func:`step`): the rate-limited first-order rudder lag has a closed-form solution over a
@@ -22,15 +22,13 @@ thousands of ships; :func:`derivatives` and :func:`step` are the ``(..., 7)`` ar
 
 from __future__ import annotations
 
-import math
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from maritime_jax.sim.fastmath import sincos
 from maritime_jax.sim.mmg import accelerations, stiffness
-from maritime_jax.sim.vessel import Derived, Vessel, derive
+from maritime_jax.sim.vessel import Derived, Vessel, derive, envelope, is_constant
 from maritime_jax.sim.vessels.kcs import KCS
 
 STATE_DIM = 7
@@ -48,20 +46,10 @@ DT = 0.3
 # 1 fails the zig-zag criterion, so 2 is the smallest count that meets both (with >= 30x margin).
 DEFAULT_SUBSTEPS = 2
 """RK4 sub-steps per 0.3 step at the default accuracy (more where the state is stiff, see step_soa)."""
-MAX_RUDDER = math.radians(35.0)
 MAX_SUBSTEPS = 256
 """Cap of the sub-step count per step that :func:`step_soa` takes for stiff states."""
 STABLE_H_RHO = 2.0
 """Target ``h · rho`` per RK4 sub-step (RK4 is stable to ``h·|lambda| = 2.785`` on the real axis)."""
-
-# Operating envelope accepted at the Python boundary (issue: no NaN/Inf anywhere inside it).
-ENVELOPE = {
-    "u": (0.05, 1.5),
-    "v": (-0.5, 0.5),
-    "r": (-1.5, 1.5),
-    "delta": (-MAX_RUDDER, MAX_RUDDER),
-    "wind_speed": (0.0, 10.0),
-}
 
 
 def rudder_response(delta0, delta_c, t, vessel: Vessel = KCS, k: Derived | None = None):
@@ -70,29 +58,29 @@ def rudder_response(delta0, delta_c, t, vessel: Vessel = KCS, k: Derived | None 
     ``delta_c`` is held from ``delta(0) = delta0``: the rudder slews at the rate limit until the
     remaining error is ``T_R·rate``, then decays exponentially. Elementwise; angles in rad.
     """
-    k = derive(vessel) if k is None else k
-    T = vessel.T_rudder
-    band = T * k.rudder_rate  # error below which the linear lag is not rate limited
+    del k  # kept for the call signature: the actuator needs no derived constants
+    T, rate = vessel.T_rudder, vessel.rudder_rate
+    band = T * rate  # error below which the linear lag is not rate limited
     e0 = delta_c - delta0
     s = jnp.sign(e0)
     ae0 = jnp.abs(e0)
-    t1 = jnp.maximum(ae0 - band, 0.0) / k.rudder_rate
+    t1 = jnp.maximum(ae0 - band, 0.0) / rate
     e1 = jnp.minimum(ae0, band)
-    slewing = delta0 + s * k.rudder_rate * t
+    slewing = delta0 + s * rate * t
     decaying = delta_c - s * e1 * jnp.exp(-jnp.maximum(t - t1, 0.0) / T)
     return jnp.where(t < t1, slewing, decaying)
 
 
 def rudder_rate(delta, delta_c, vessel: Vessel = KCS, k: Derived | None = None):
     """``delta_dot`` of the rate-limited actuator (the ODE form of :func:`rudder_response`)."""
-    k = derive(vessel) if k is None else k
-    return jnp.clip((delta_c - delta) / vessel.T_rudder, -k.rudder_rate, k.rudder_rate)
+    del k
+    return jnp.clip((delta_c - delta) / vessel.T_rudder, -vessel.rudder_rate, vessel.rudder_rate)
 
 
 def derivatives_soa(u, v, r, x, y, psi, delta, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = KCS):
     """Time derivatives of the seven state components given as separate arrays (any shape)."""
     k = derive(vessel)
-    delta_c = jnp.clip(delta_c, -MAX_RUDDER, MAX_RUDDER)
+    delta_c = jnp.clip(delta_c, -vessel.max_rudder, vessel.max_rudder)
     spsi, cpsi = sincos(psi)
     sd, cd = sincos(delta)
     sw, cw = sincos(wind_dir)
@@ -135,7 +123,7 @@ def step_soa(
     shape = jnp.broadcast_shapes(*(jnp.shape(a) for a in (u, v, r, x, y, psi, delta, delta_c, wind_speed, wind_dir)))
     s0 = tuple(jnp.broadcast_to(jnp.asarray(a, dtype), shape) for a in (u, v, r, x, y, psi))
     delta = jnp.broadcast_to(jnp.asarray(delta, dtype), shape)
-    delta_c = jnp.clip(delta_c, -MAX_RUDDER, MAX_RUDDER)
+    delta_c = jnp.clip(delta_c, -vessel.max_rudder, vessel.max_rudder)
     sw, cw = sincos(wind_dir)
     dt = jnp.asarray(dt, dtype)
     h_nominal = dt / substeps
@@ -192,8 +180,8 @@ def _is_concrete(*xs) -> bool:
     return not any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves(xs))
 
 
-def check_envelope(state, delta_c=0.0, wind_speed=0.0) -> None:
-    """Raise ``ValueError`` naming the first quantity outside the operating envelope.
+def check_envelope(state, delta_c=0.0, wind_speed=0.0, vessel: Vessel = KCS) -> None:
+    """Raise ``ValueError`` naming the first quantity outside ``vessel``'s operating envelope.
 
     Only concrete (non-traced) inputs are checked: this is the Python-boundary guard; inside jit the
     functions are total and finite over the envelope.
@@ -208,8 +196,9 @@ def check_envelope(state, delta_c=0.0, wind_speed=0.0) -> None:
         "wind_speed": np.asarray(wind_speed, dtype=np.float64),
     }
     tol = 1e-6
+    env = envelope(vessel)
     for name, val in checks.items():
-        lo, hi = ENVELOPE[name]
+        lo, hi = (float(b) for b in env[name])
         if np.any(val < lo - tol) or np.any(val > hi + tol):
             bad = float(val.flat[np.argmax((val < lo - tol) | (val > hi + tol))])
             raise ValueError(f"{name} = {bad:.6g} is outside the operating envelope [{lo:.6g}, {hi:.6g}]")
@@ -220,16 +209,21 @@ def check_envelope(state, delta_c=0.0, wind_speed=0.0) -> None:
         raise ValueError("wind_speed contains NaN or Inf")
 
 
-@jax.jit
-def _derivatives_jit(state, delta_c, wind_speed, wind_dir, vessel):
+def _derivatives_impl(state, delta_c, wind_speed, wind_dir, vessel):
     out = derivatives_soa(*_unpack(state), delta_c, wind_speed, wind_dir, vessel)
     return jnp.stack(jnp.broadcast_arrays(*out), axis=-1)
 
 
-@jax.jit(static_argnames=("substeps",))
-def _step_jit(state, delta_c, wind_speed, wind_dir, vessel, dt, substeps):
+def _step_impl(state, delta_c, wind_speed, wind_dir, vessel, dt, substeps):
     out = step_soa(*_unpack(state), delta_c, wind_speed, wind_dir, vessel, dt, substeps)
     return jnp.stack(jnp.broadcast_arrays(*out), axis=-1)
+
+
+# A vessel of Python numbers is a static argument (its constants fold, as in the training loop and
+# the benchmark); a vessel of arrays (a batch of vessels, a traced one) is an ordinary argument.
+_derivatives_jit = {True: jax.jit(_derivatives_impl, static_argnames=("vessel",)), False: jax.jit(_derivatives_impl)}
+_step_jit = {True: jax.jit(_step_impl, static_argnames=("vessel", "substeps")),
+             False: jax.jit(_step_impl, static_argnames=("substeps",))}
 
 
 def derivatives(state, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = KCS):
@@ -237,10 +231,10 @@ def derivatives(state, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = K
 
     Jittable and vmappable; concrete inputs outside the operating envelope raise ``ValueError``.
     """
-    if _is_concrete(state, wind_speed):
-        check_envelope(state, delta_c, wind_speed)
-    return _derivatives_jit(jnp.asarray(state, jnp.float32) if _is_concrete(state) else state,
-                            delta_c, wind_speed, wind_dir, vessel)
+    if _is_concrete(state, wind_speed, vessel):
+        check_envelope(state, delta_c, wind_speed, vessel)
+    state = jnp.asarray(state, jnp.float32) if _is_concrete(state) else state
+    return _derivatives_jit[is_constant(vessel)](state, delta_c, wind_speed, wind_dir, vessel=vessel)
 
 
 def step(state, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = KCS, dt: float = DT,
@@ -253,10 +247,12 @@ def step(state, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = KCS, dt:
     """
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-    if _is_concrete(state, wind_speed):
-        check_envelope(state, delta_c, wind_speed)
+    if _is_concrete(state, wind_speed, vessel):
+        check_envelope(state, delta_c, wind_speed, vessel)
+    if _is_concrete(state):
         state = jnp.asarray(state, jnp.float32)
-    return _step_jit(state, delta_c, wind_speed, wind_dir, vessel, dt, int(substeps))
+    return _step_jit[is_constant(vessel)](state, delta_c, wind_speed, wind_dir, vessel=vessel, dt=dt,
+                                          substeps=int(substeps))
 
 
 def initial_state(x0=0.0, y0=0.0, psi0=0.0):

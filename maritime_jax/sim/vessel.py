@@ -1,136 +1,205 @@
-"""The vessel as data: :class:`Vessel` (a pytree of float leaves) and its derived constants.
+"""The vessel as data: :class:`Vessel` (a pytree of float leaves, no defaults) and its derived constants.
 
-Lengths in m and the rest SI or the spec's non-dimensional coefficients; see ``vessels/`` for the
-built-in hulls. A batch of vessels vmaps like data.
+A vessel holds every number the simulator, the controllers' rudder mapping, the envelope check and
+the plots need, in the model's non-dimensional units (lengths in L, speeds in the vessel's speed unit
+``U``, time in L/U, forces in 0.5·rho·L·d·U², moments in 0.5·rho·L²·d·U², masses in 0.5·rho·L²·d,
+inertias in 0.5·rho·L⁴·d) except for a few dimensional particulars (SI). The built-in hulls are in
+``vessels/`` with the source of every number; :mod:`maritime_jax.sim.vessel_io` reads and writes them
+as JSON. A batch of vessels vmaps like data; ``name`` and ``hull_form`` are static (part of the
+compiled program).
+
+``hull_form`` is the one static model choice (see :mod:`maritime_jax.sim.mmg`):
+
+- ``"beta"``: the KCS model of ``kcs_mmg.md``. The hull polynomial is in the drift angle
+  ``a = beta = atan2(-v, u)`` and ``b = r``, non-dimensionalised by the design speed (no speed
+  factor), with the resistance ``X0·u²``; the rudder's lateral inflow is ``v_R = gamma_R·(v + l_R'·r)``.
+- ``"vprime"``: the MMG standard method (Yasukawa & Yoshimura 2015). The hull polynomial is in
+  ``a = v' = v/U`` and ``b = r' = r/U`` with the instantaneous ``U = sqrt(u² + v²)``, times ``U²``,
+  with the resistance ``X0·U²`` (``X0 = -R_0'``); ``v_R = U·gamma_R·beta_R``, ``beta_R = beta - l_R'·r'``.
+
+Everything else is data: the wake change in manoeuvring (``wake_C1 = 0``: constant wake), the
+``gamma_R`` switch lever (``beta - lever·b`` > 0 selects ``gammaR_pos``), the share of the added
+masses in the Coriolis terms, the rudder lift gradient ``f_alpha``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 from flax import struct
+
+HULL_FORMS = ("beta", "vprime")
+
+
+def _data(unit: str, doc: str):
+    return struct.field(pytree_node=True, metadata={"unit": unit, "doc": doc})
+
+
+def _static(doc: str):
+    return struct.field(pytree_node=False, metadata={"unit": "", "doc": doc})
 
 
 @struct.dataclass
 class Vessel:
-    """Hull, propeller, rudder, actuator and windage data (KCS at Fn 0.26 by default).
+    """Hull, propeller, rudder, actuator, windage and envelope data of one ship (no defaults).
 
-    Every field is a float leaf, so a batch of vessels vmaps like data. Dimensional fields are in SI
-    units; the rest are the spec's non-dimensional coefficients.
+    Field units and meanings are in each field's metadata (:func:`field_info`).
     """
 
-    L: float = 230.0  # m, length between perpendiculars
-    B: float = 32.2  # m
-    d: float = 10.8  # m, draught
-    Cb: float = 0.651
-    g: float = 9.80665
-    Fn: float = 0.26  # design Froude number: U_des = Fn·sqrt(g·L)
-    xG: float = -3.404  # m
-    kzz: float = 0.25  # yaw radius of gyration / L
-    mx_vol: float = 1790.85  # added mass in surge, m³ (mass / rho)
-    my_vol: float = 44324.18  # added mass in sway, m³
-    Jzz_vol: float = 140067300.0  # added yaw inertia, m⁵
-    # Hull derivatives.
-    X0: float = -0.0167
-    Xbb: float = -0.0549
-    Xbr_my: float = -0.1084
-    Xrr: float = -0.0120
-    Xbbbb: float = -0.0417
-    Yb: float = 0.2252
-    Yr_mx: float = 0.0398
-    Ybbb: float = 1.7179
-    Ybbr: float = -0.4832
-    Ybrr: float = 0.8341
-    Yrrr: float = -0.0050
-    Nb: float = 0.1111
-    Nr: float = -0.0465
-    Nbbb: float = 0.1752
-    Nbbr: float = -0.6168
-    Nbrr: float = 0.0512
-    Nrrr: float = -0.0387
-    # Propeller (fixed rpm).
-    n_rps: float = 115.5 / 60.0
-    Dp: float = 7.9
-    one_minus_wP: float = 0.645
-    one_minus_tP: float = 0.793
-    kt0: float = 0.5228
-    kt1: float = -0.4390
-    kt2: float = -0.0609
+    name: str = _static("identifier of the vessel")
+    hull_form: str = _static("hull-force model: 'beta' (KCS spec) or 'vprime' (MMG standard)")
+    # Particulars (metadata of the non-dimensional model; L, d and U also scale the propeller).
+    L: float = _data("m", "length between perpendiculars")
+    B: float = _data("m", "beam (plots draw the hull with B/L)")
+    d: float = _data("m", "draught")
+    U: float = _data("m/s", "speed unit: the design / approach speed to which speeds are scaled")
+    # Mass and inertia.
+    m: float = _data("0.5 rho L^2 d", "mass m'")
+    mx: float = _data("0.5 rho L^2 d", "added mass in surge m_x'")
+    my: float = _data("0.5 rho L^2 d", "added mass in sway m_y'")
+    Jz: float = _data("0.5 rho L^4 d", "added yaw moment of inertia J_z'")
+    xG: float = _data("L", "longitudinal centre of gravity x_G' (positive forward of midship)")
+    kzz: float = _data("L", "yaw radius of gyration about G")
+    coriolis_added_mass: float = _data(
+        "1", "share (0 or 1) of m_x', m_y' in the Coriolis terms: 0 where the hull derivatives hold them")
+    # Hull polynomial in (a, b) of hull_form.
+    X0: float = _data("1", "resistance: X0·u² ('beta') or X0·U² ('vprime', X0 = -R_0')")
+    Xaa: float = _data("1", "X_H coefficient of a²")
+    Xar: float = _data("1", "X_H coefficient of a·b")
+    Xrr: float = _data("1", "X_H coefficient of b²")
+    Xaaaa: float = _data("1", "X_H coefficient of a⁴")
+    Ya: float = _data("1", "Y_H coefficient of a")
+    Yr: float = _data("1", "Y_H coefficient of b")
+    Yaaa: float = _data("1", "Y_H coefficient of a³")
+    Yaar: float = _data("1", "Y_H coefficient of a²·b")
+    Yarr: float = _data("1", "Y_H coefficient of a·b²")
+    Yrrr: float = _data("1", "Y_H coefficient of b³")
+    Na: float = _data("1", "N_H coefficient of a")
+    Nr: float = _data("1", "N_H coefficient of b")
+    Naaa: float = _data("1", "N_H coefficient of a³")
+    Naar: float = _data("1", "N_H coefficient of a²·b")
+    Narr: float = _data("1", "N_H coefficient of a·b²")
+    Nrrr: float = _data("1", "N_H coefficient of b³")
+    # Propeller (constant revolutions).
+    n_P: float = _data("1/s", "propeller revolutions")
+    Dp: float = _data("m", "propeller diameter")
+    one_minus_wP0: float = _data("1", "1 - w_P0, wake fraction at the propeller in straight running")
+    one_minus_tP: float = _data("1", "1 - t_P, thrust deduction")
+    kt0: float = _data("1", "K_T(J) = kt0 + kt1·J + kt2·J²")
+    kt1: float = _data("1", "K_T coefficient of J")
+    kt2: float = _data("1", "K_T coefficient of J²")
+    xP: float = _data("L", "propeller position x_P' (beta_P = beta - x_P'·b)")
+    wake_C1: float = _data("1", "wake change C_1: (1-w_P)/(1-w_P0) = 1 + (1 - exp(-C_1|beta_P|))(C_2 - 1); 0: constant")
+    wake_C2_pos: float = _data("1", "wake change C_2 for beta_P > 0")
+    wake_C2_neg: float = _data("1", "wake change C_2 for beta_P <= 0")
     # Rudder.
-    eps: float = 0.956
-    eta: float = 0.7979
-    kappa: float = 0.633
-    xP: float = -0.4565
-    xR: float = -0.5
-    one_minus_tR: float = 0.742
-    aH: float = 0.361
-    xH: float = -0.436
-    AR_over_Ld: float = 1.0 / 54.86
-    rudder_aspect: float = 2.164
-    lR: float = -0.755
-    gammaR_pos: float = 0.492
-    gammaR_neg: float = 0.338
-    # Rudder actuator: T_R·delta_dot + delta = delta_c, |delta_dot| <= rate (deg/s full scale).
-    T_rudder: float = 0.1
-    rudder_rate_deg_s: float = 5.0
-    # Windage.
-    Ax: float = 0.1064
-    Ay: float = 0.7601
-    rho: float = 1025.0
-    rho_air: float = 1.225
-    L_oa: float = 1.0
+    eps: float = _data("1", "epsilon, wake ratio rudder / propeller")
+    eta: float = _data("1", "eta, propeller diameter / rudder span")
+    kappa: float = _data("1", "kappa, propeller slipstream factor")
+    xR: float = _data("L", "rudder position x_R'")
+    one_minus_tR: float = _data("1", "1 - t_R, steering resistance deduction")
+    aH: float = _data("1", "a_H, rudder-induced hull side force ratio")
+    xH: float = _data("L", "x_H', position of the rudder-induced hull side force")
+    AR_over_Ld: float = _data("1", "rudder area A_R / (L·d)")
+    f_alpha: float = _data("1/rad", "rudder lift gradient f_alpha")
+    lR: float = _data("L", "l_R', effective longitudinal rudder position for the lateral inflow")
+    gammaR_pos: float = _data("1", "flow straightening gamma_R where beta - lever·b > 0")
+    gammaR_neg: float = _data("1", "flow straightening gamma_R elsewhere")
+    gammaR_lever: float = _data("L", "lever of the gamma_R switch (x_P' in the KCS spec, l_R' in the MMG standard)")
+    # Steering gear: T_R·delta_dot + delta = delta_c, |delta_dot| <= rate, |delta| <= max_rudder.
+    max_rudder: float = _data("rad", "rudder angle limit (and the [-1, 1] action's full scale)")
+    T_rudder: float = _data("L/U", "rudder time constant T_R")
+    rudder_rate: float = _data("rad/(L/U)", "rudder rate limit")
+    # Windage (applied only when there is wind).
+    Ax: float = _data("1", "frontal windage coefficient A_x")
+    Ay: float = _data("1", "lateral windage coefficient A_y")
+    air_ratio: float = _data("1", "air / water density rho_a / rho")
+    L_oa: float = _data("L", "length overall L_OA' (yaw moment lever of the lateral wind force)")
+    # Operating envelope checked at the Python boundary (no NaN/Inf anywhere inside it).
+    u_min: float = _data("U", "lowest surge speed")
+    u_max: float = _data("U", "highest surge speed")
+    v_max: float = _data("U", "largest |sway speed|")
+    r_max: float = _data("U/L", "largest |yaw rate|")
+    wind_max: float = _data("U", "highest wind speed")
+
+
+def field_info() -> dict[str, dict]:
+    """``{field: {"unit", "doc", "static"}}`` of every :class:`Vessel` field, in declaration order."""
+    return {f.name: {"unit": f.metadata["unit"], "doc": f.metadata["doc"], "static": not f.metadata["pytree_node"]}
+            for f in dataclasses.fields(Vessel)}
+
+
+def is_constant(vessel: Vessel) -> bool:
+    """Whether every leaf of ``vessel`` is a Python number (then it can be a static, hashed jit argument
+    whose numbers fold into the compiled program as float64-derived constants)."""
+    return all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in jax.tree_util.tree_leaves(vessel))
+
+
+def envelope(vessel: Vessel) -> dict[str, tuple[float, float]]:
+    """The operating envelope ``{quantity: (lo, hi)}`` of ``vessel`` (u, v, r, delta, wind_speed)."""
+    v = vessel
+    return {"u": (v.u_min, v.u_max), "v": (-v.v_max, v.v_max), "r": (-v.r_max, v.r_max),
+            "delta": (-v.max_rudder, v.max_rudder), "wind_speed": (0.0, v.wind_max)}
+
+
+def described(name: str, hull_form: tuple[str, str], **entries: tuple[float, str]) -> tuple[Vessel, dict[str, str]]:
+    """A :class:`Vessel` and its sources from ``field=(value, source)`` pairs (the built-in vessels).
+
+    ``hull_form`` is ``(form, source)`` too. Every field must be given: a missing or unknown one raises
+    ``ValueError`` naming it.
+    """
+    fields = [f for f in field_info() if f not in ("name", "hull_form")]
+    missing = [f for f in fields if f not in entries]
+    unknown = sorted(set(entries) - set(fields))
+    if missing or unknown:
+        raise ValueError(f"vessel {name!r}: " + "; ".join(
+            ([f"missing field(s) {', '.join(missing)}"] if missing else [])
+            + ([f"unknown field(s) {', '.join(unknown)}"] if unknown else [])))
+    form, form_source = hull_form
+    if form not in HULL_FORMS:
+        raise ValueError(f"vessel {name!r}: hull_form must be one of {', '.join(HULL_FORMS)}, got {form!r}")
+    vessel = Vessel(name=name, hull_form=form, **{f: float(entries[f][0]) for f in fields})
+    return vessel, {"hull_form": form_source, **{f: entries[f][1] for f in fields}}
 
 
 class Derived(NamedTuple):
     """Quantities derived from a :class:`Vessel` once per call (scalars, constant-folded by XLA)."""
 
-    U_des: jax.Array
     inv_m11: jax.Array  # 1 / (m' + m_x')
-    m: jax.Array  # m'
+    mcx: jax.Array  # Coriolis masses: m' + c·m_x', m' + c·m_y' (c = coriolis_added_mass)
+    mcy: jax.Array
     mxG: jax.Array  # m'·x_G'
     Minv22: jax.Array  # inverse of the 2x2 sway-yaw block
     Minv23: jax.Array
     Minv33: jax.Array
-    kp_J: jax.Array  # J = kp_J · u
+    kp_J: jax.Array  # J = kp_J · u (straight-running wake)
     xp_scale: jax.Array  # X_P = xp_scale · K_T
     c2: jax.Array  # (u/J)² · 8/pi, for the singularity-free slipstream term
     rudder_gain: jax.Array  # (A_R/(L d)) · f_alpha
-    rudder_rate: jax.Array  # non-dimensional max |delta_dot|
-    air: jax.Array  # rho_a / rho
 
 
 def derive(vessel: Vessel) -> Derived:
-    """Non-dimensional masses, inverse mass matrix and grouped constants of ``vessel``."""
+    """Inverse mass matrix and grouped constants of ``vessel`` (Python floats stay float64 until XLA
+    rounds each constant once)."""
     v = vessel
-    # Python floats (the default vessel) stay float64 until XLA rounds each constant once.
-    root = math.sqrt(v.g * v.L) if isinstance(v.g * v.L, (int, float)) else jnp.sqrt(v.g * v.L)
-    U = v.Fn * root
-    N = 0.5 * v.L**2 * v.d
-    m = v.Cb * v.L * v.B * v.d / N
-    mx = v.mx_vol / N
-    my = v.my_vol / N
-    Jzz = v.Jzz_vol / (0.5 * v.L**4 * v.d)
-    xG = v.xG / v.L
-    Izz = m * v.kzz**2 + m * xG**2
-    a, b, c = m + my, m * xG, Izz + Jzz  # sway-yaw block [[a, b], [b, c]]
+    m, xG = v.m, v.xG
+    Izz = m * v.kzz**2 + m * xG**2  # I_zG' + x_G'²·m' (about midship)
+    a, b, c = m + v.my, m * xG, Izz + v.Jz  # sway-yaw block [[a, b], [b, c]]
     det = a * c - b * b
-    kp_J = U * v.one_minus_wP / (v.n_rps * v.Dp)
-    f_alpha = 6.13 * v.rudder_aspect / (2.25 + v.rudder_aspect)
+    kp_J = v.U * v.one_minus_wP0 / (v.n_P * v.Dp)
     return Derived(
-        U_des=U,
-        inv_m11=1.0 / (m + mx),
-        m=m,
+        inv_m11=1.0 / (m + v.mx),
+        mcx=m + v.coriolis_added_mass * v.mx,
+        mcy=m + v.coriolis_added_mass * v.my,
         mxG=m * xG,
         Minv22=c / det,
         Minv23=-b / det,
         Minv33=a / det,
         kp_J=kp_J,
-        xp_scale=v.one_minus_tP * v.Dp**4 * v.n_rps**2 / (0.5 * v.L * v.d * U**2),
+        xp_scale=v.one_minus_tP * v.Dp**4 * v.n_P**2 / (0.5 * v.L * v.d * v.U**2),
         c2=8.0 / (math.pi * kp_J**2),
-        rudder_gain=v.AR_over_Ld * f_alpha,
-        rudder_rate=v.rudder_rate_deg_s * (math.pi / 180.0) * v.L / U,
-        air=v.rho_air / v.rho,
+        rudder_gain=v.AR_over_Ld * v.f_alpha,
     )

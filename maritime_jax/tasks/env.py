@@ -1,8 +1,8 @@
 """The paper's training task as a pure, vmappable environment in gymnax style.
 
-One episode: the KCS starts at the origin with ``[1, 0, 0, 0, 0, 0, 0]`` and must reach a destination
+One episode: the ship (``EnvParams.vessel``, the paper's KCS by default) starts at the origin with ``[1, 0, 0, 0, 0, 0, 0]`` and must reach a destination
 drawn at an integer radius in ``{min_radius, ..., max_radius}`` L and a uniform angle. Action: one
-float in [-1, 1], the commanded rudder as a fraction of 35°. Observation (4): ``[e, chi_e, d, r]``
+float in [-1, 1], the commanded rudder as a fraction of the vessel's rudder limit (35° for KCS). Observation (4): ``[e, chi_e, d, r]``
 (:func:`maritime_jax.control.guidance.observe` against the line origin -> destination). Reward: +100 on the
 step that reaches the goal (distance <= ``goal_radius``), else 0. Terminated: goal reached, or goal
 passed (the ship is beyond the goal along the line *and* moving away from it). Truncated (not
@@ -29,7 +29,7 @@ from maritime_jax.sim import KCS, Vessel
 class EnvParams:
     """Task parameters (a pytree: wind, vessel and thresholds vmap like data).
 
-    ``wind_speed`` in U_des, ``wind_dir`` rad (direction blown towards), radii in L.
+    ``wind_speed`` in U (the vessel's speed unit), ``wind_dir`` rad (direction blown towards), radii in L.
     ``substeps`` (static) is the RK4 sub-step count of the simulator.
     """
 
@@ -90,13 +90,13 @@ def observe(state: EnvState):
 
 
 def step(key, state: EnvState, action, params: EnvParams = EnvParams()):
-    """Advance one 0.3 step with rudder command ``action·35°`` (``action`` shape () or (1,)).
+    """Advance one 0.3 step with rudder command ``action·max_rudder`` (``action`` shape () or (1,)).
 
     Returns ``(obs, state, reward, terminated, truncated, info)``; ``key`` is unused (the dynamics are
     deterministic) but kept for the gymnax signature.
     """
     del key
-    delta_c = guidance.action_to_rudder(jnp.reshape(action, ()))
+    delta_c = guidance.action_to_rudder(jnp.reshape(action, ()), params.vessel.max_rudder)
     u, v, r, x, y, psi, delta = (state.ship[i] for i in range(sim.STATE_DIM))
     ship = jnp.stack(sim.step_soa(u, v, r, x, y, psi, delta, delta_c, params.wind_speed,
                                        params.wind_dir, params.vessel, sim.DT, params.substeps))

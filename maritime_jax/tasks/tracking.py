@@ -4,7 +4,7 @@ Protocol, per case (a path and a wind):
 
 - Start state ``[1, 0, 0, x0, y0, psi0, 0]`` at waypoint 0; the first target is waypoint 1.
 - Each step: observation ``observe(state, wp[i-1], wp[i])`` against the current segment, rudder command
-  from the controller, one dynamics step (``sim.step_soa``, Δt = 0.3, default sub-steps). Then the
+  from the controller, one dynamics step of the vessel (``sim.step_soa``, Δt = 0.3, default sub-steps). Then the
   waypoint logic on the new position: while the target ``wp[i]`` is within 0.5 L (*reached*) or has been
   passed (along-track position beyond the segment's end, without coming within 0.5 L: *missed*),
   advance ``i``. Positions are checked at the step samples.
@@ -39,12 +39,13 @@ from flax import struct
 from maritime_jax import sim
 from maritime_jax.control import guidance
 from maritime_jax.control.controllers import ControllerFn, ilos_controller, pd_controller
+from maritime_jax.sim import Vessel
+from maritime_jax.sim.vessel import is_constant
 from maritime_jax.tasks.paths import Path, get_path
 
 ACCEPT_RADIUS = 0.5
 """A waypoint is reached within this distance (L)."""
 DT = sim.DT
-MAX_WIND = sim.ENVELOPE["wind_speed"][1]
 
 TABLE3_WIND_CASES: tuple[tuple[str, tuple[float, float]], ...] = (
     ("straight", (3.0, -math.pi / 2)),
@@ -65,7 +66,7 @@ class Cases:
     """A batch of C evaluation cases, padded to K waypoints and ``t_max`` steps.
 
     ``waypoints`` (C, K, 2) L, ``num_waypoints`` (C,) int32, ``psi0`` (C,) rad, ``time_limit`` (C,)
-    int32 steps, ``path_length`` (C,) L, ``wind_speed`` (C,) U_des, ``wind_dir`` (C,) rad (towards).
+    int32 steps, ``path_length`` (C,) L, ``wind_speed`` (C,) U, ``wind_dir`` (C,) rad (towards).
     ``names`` and ``t_max`` are static metadata.
     """
 
@@ -89,16 +90,18 @@ def time_limit(length: float, dt: float = DT) -> int:
     return int(math.ceil(2.0 * float(length) / dt - 1e-9))
 
 
-def check_wind(wind_speed, wind_dir) -> tuple[float, float]:
-    """Validated ``(V_w, β_w)`` floats; outside ``[0, 10]`` U_des or non-finite raises ``ValueError``."""
+def check_wind(wind_speed, wind_dir, max_wind: float | None = None) -> tuple[float, float]:
+    """Validated ``(V_w, β_w)`` floats; negative, above ``max_wind`` (U; a vessel's ``wind_max``, unchecked
+    if None) or non-finite raises ``ValueError``."""
     try:
         vw, bw = float(wind_speed), float(wind_dir)
     except (TypeError, ValueError):
         raise ValueError(f"wind must be two numbers (speed, direction), got ({wind_speed!r}, {wind_dir!r})") from None
     if not (math.isfinite(vw) and math.isfinite(bw)):
         raise ValueError(f"wind must be finite, got speed {vw} and direction {bw}")
-    if not 0.0 <= vw <= MAX_WIND:
-        raise ValueError(f"wind speed {vw:g} is outside the dynamics envelope [0, {MAX_WIND:g}] U_des")
+    if vw < 0.0 or (max_wind is not None and vw > max_wind):
+        hi = "inf" if max_wind is None else f"{max_wind:g}"
+        raise ValueError(f"wind speed {vw:g} is outside the dynamics envelope [0, {hi}] U")
     return vw, bw
 
 
@@ -229,7 +232,7 @@ def _advance(pos, i, reached, missed, wp, n):
     return jax.lax.while_loop(cond, body, (i, reached, missed))
 
 
-def _rollout(controller: ControllerFn, params, wp, n, psi0, limit, wind_speed, wind_dir, t_max: int):
+def _rollout(controller: ControllerFn, params, vessel: Vessel, wp, n, psi0, limit, wind_speed, wind_dir, t_max: int):
     """One case (unbatched): see the module docstring for the protocol."""
     K = wp.shape[0]
     f32 = jnp.float32
@@ -246,7 +249,7 @@ def _rollout(controller: ControllerFn, params, wp, n, psi0, limit, wind_speed, w
         obs = guidance.observe(state, wp[jnp.clip(i - 1, 0, K - 1)], wp[jnp.clip(i, 0, K - 1)])
         delta_c, c_new = controller(params, obs, c)
         delta_c = jnp.asarray(delta_c, f32).reshape(())
-        s_new = sim.step_soa(*s, delta_c, wind_speed, wind_dir)
+        s_new = sim.step_soa(*s, delta_c, wind_speed, wind_dir, vessel)
         s_new = tuple(jnp.asarray(a, f32) for a in s_new)
         i_new, reached_new, missed_new = _advance(jnp.stack([s_new[3], s_new[4]]), i, reached, missed, wp, n)
         e = obs[0]
@@ -285,39 +288,55 @@ def _rollout(controller: ControllerFn, params, wp, n, psi0, limit, wind_speed, w
     )
 
 
-def _run(controller: ControllerFn, params, cases: Cases) -> Results:
-    per_case = functools.partial(_rollout, controller, params, t_max=cases.t_max)
+def _run(controller: ControllerFn, params, cases: Cases, vessel: Vessel) -> Results:
+    per_case = functools.partial(_rollout, controller, params, vessel, t_max=cases.t_max)
     return jax.vmap(per_case)(cases.waypoints, cases.num_waypoints, cases.psi0, cases.time_limit,
                               cases.wind_speed, cases.wind_dir)
 
 
-_run_jit = jax.jit(_run, static_argnums=0)
+# The controller is static; so is a vessel of Python numbers (its constants fold into the program, as
+# in training), while a vessel of arrays is traced.
+_run_jit = {True: jax.jit(_run, static_argnums=(0, 3)), False: jax.jit(_run, static_argnums=0)}
 
 
 def _strip(cases: Cases) -> Cases:
     return cases.replace(names=())  # names do not affect the computation: keep them out of the cache key
 
 
-def run_cases(controller: ControllerFn, params, cases: Cases) -> Results:
-    """Run every case of ``cases`` with ``controller(params, obs, carry)``: one jitted, vmapped call.
+def _check_cases_wind(cases: Cases, vessel: Vessel) -> None:
+    ws, hi = cases.wind_speed, vessel.wind_max
+    if not any(isinstance(a, jax.core.Tracer) for a in (ws, hi)) and np.any(np.asarray(ws) > float(hi)):
+        raise ValueError(f"wind speed {float(np.max(np.asarray(ws))):g} is outside the dynamics envelope "
+                         f"[0, {float(hi):g}] U of vessel {vessel.name}")
 
-    ``controller`` is static (hashable; reuse the same function object to reuse the compilation).
-    Returns :class:`Results` with a leading case axis C.
+
+def run_cases(controller: ControllerFn, params, cases: Cases, vessel: Vessel) -> Results:
+    """Run every case of ``cases`` with ``controller(params, obs, carry)`` steering ``vessel``: one
+    jitted, vmapped call.
+
+    ``controller`` is static (hashable; reuse the same function object to reuse the compilation); its
+    rudder limit should be the vessel's. Returns :class:`Results` with a leading case axis C. A case
+    wind above the vessel's ``wind_max`` raises ``ValueError``.
     """
-    return _run_jit(controller, params, _strip(cases))
+    _check_cases_wind(cases, vessel)
+    return _run_jit[is_constant(vessel)](controller, params, _strip(cases), vessel)
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _run_policies_jit(controller, params_batch, cases):
-    return jax.vmap(lambda p: _run(controller, p, cases))(params_batch)
+def _run_policies(controller, params_batch, cases, vessel):
+    return jax.vmap(lambda p: _run(controller, p, cases, vessel))(params_batch)
 
 
-def run_policies(controller: ControllerFn, params_batch, cases: Cases) -> Results:
+_run_policies_jit = {True: jax.jit(_run_policies, static_argnums=(0, 3)),
+                     False: jax.jit(_run_policies, static_argnums=0)}
+
+
+def run_policies(controller: ControllerFn, params_batch, cases: Cases, vessel: Vessel) -> Results:
     """Like :func:`run_cases` for a batch of P parameter sets (leading axis P on every leaf).
 
     Returns :class:`Results` with leading axes (P, C).
     """
-    return _run_policies_jit(controller, params_batch, _strip(cases))
+    _check_cases_wind(cases, vessel)
+    return _run_policies_jit[is_constant(vessel)](controller, params_batch, _strip(cases), vessel)
 
 
 # ----------------------------------------------------------------------------- records
@@ -380,12 +399,14 @@ def format_table(records: list[dict]) -> str:
 
 
 def main() -> None:
-    """``python -m maritime_jax.tasks.tracking``: PD and ILOS on :func:`paper_cases`, compile and run timed."""
+    """``python -m maritime_jax.tasks.tracking``: PD and ILOS on :func:`paper_cases` (KCS), compile and run timed."""
     cases = _strip(paper_cases())
     names = paper_cases().names
-    for label, (fn, params) in (("LOS-PD", pd_controller()), ("ILOS-PD", ilos_controller())):
+    vessel = sim.KCS
+    for label, (fn, params) in (("LOS-PD", pd_controller(vessel.max_rudder)),
+                                ("ILOS-PD", ilos_controller(vessel.max_rudder))):
         t0 = time.perf_counter()
-        compiled = _run_jit.lower(fn, params, cases).compile()
+        compiled = _run_jit[True].lower(fn, params, cases, vessel).compile()
         t1 = time.perf_counter()
         res = jax.block_until_ready(compiled(params, cases))
         t2 = time.perf_counter()

@@ -61,6 +61,7 @@ class TrainConfig:
     wind_speed: float = 0.0
     wind_dir: float = 0.0
     substeps: int = 2  # RK4 sub-steps per 0.3 step
+    vessel: str = "kcs"  # a built-in vessel (maritime-jax vessels) or the path of a vessel .json file; static
     chunk_episodes: int = 250  # progress / metrics / checkpoint granularity (does not change results)
 
     def __post_init__(self):
@@ -111,7 +112,9 @@ def validate(c: TrainConfig) -> None:
     need(math.isfinite(c.bc_weight) and c.bc_weight >= 0, f"bc_weight must be >= 0, got {c.bc_weight}")
     need(math.isfinite(c.expert_noise_std) and c.expert_noise_std >= 0,
          f"expert_noise_std must be >= 0, got {c.expert_noise_std}")
-    need(0.0 <= c.wind_speed <= 10.0, f"wind_speed must be in [0, 10] U_des, got {c.wind_speed}")
+    wind_max = _vessel(c).wind_max
+    need(0.0 <= c.wind_speed <= wind_max, f"wind_speed must be in [0, {wind_max:g}] U (the vessel's envelope), "
+                                          f"got {c.wind_speed}")
     need(math.isfinite(c.wind_dir), f"wind_dir must be finite, got {c.wind_dir}")
     need(c.lookahead > 0, f"lookahead must be positive, got {c.lookahead}")
     for name in ("actor_hidden", "critic_obs_hidden", "critic_action_hidden", "critic_joint_hidden"):
@@ -121,6 +124,18 @@ def validate(c: TrainConfig) -> None:
     for name, choices in _CHOICES.items():
         v = getattr(c, name)
         need(v in choices, f"{name} must be one of {', '.join(choices)}, got {v!r}")
+
+
+def _vessel(c: TrainConfig):
+    """The config's vessel (``ValueError`` naming the problem with a bad name or file)."""
+    from maritime_jax.sim.vessel_io import get_vessel
+
+    if not isinstance(c.vessel, str) or not c.vessel:
+        raise ValueError(f"vessel must be a built-in name or a .json path, got {c.vessel!r}")
+    try:
+        return get_vessel(c.vessel)
+    except ValueError as e:
+        raise ValueError(f"vessel: {e}") from None
 
 
 def parse_value(name: str, text: str):

@@ -37,7 +37,7 @@ from maritime_jax.agents import ddpg
 from maritime_jax.tasks import env
 from maritime_jax.control import guidance
 from maritime_jax.training.config import HyperParams, TrainConfig
-from maritime_jax.sim import MAX_RUDDER
+from maritime_jax.sim import get_vessel
 
 BLOCK_STEPS = 10
 EXTRA_UPDATE_BLOCKS = 16  # banked episode-end updates are paid every 16 blocks (160 steps)
@@ -77,8 +77,11 @@ class TrainState:
     log: jax.Array  # (episodes, len(LOG_FIELDS)) per-episode metrics, row = episode id
 
 
-def env_params(config: TrainConfig, hp: HyperParams) -> env.EnvParams:
-    return env.EnvParams(wind_speed=hp.wind_speed, wind_dir=hp.wind_dir, max_steps=config.max_steps,
+def env_params(config: TrainConfig, hp: HyperParams, vessel=None) -> env.EnvParams:
+    """The task of ``config``; ``vessel`` defaults to ``get_vessel(config.vessel)`` (a built-in name or a
+    vessel file), closed over so that its numbers are constants of the compiled program."""
+    vessel = get_vessel(config.vessel) if vessel is None else vessel
+    return env.EnvParams(wind_speed=hp.wind_speed, wind_dir=hp.wind_dir, vessel=vessel, max_steps=config.max_steps,
                          substeps=config.substeps)
 
 
@@ -94,6 +97,8 @@ def make_train(config: TrainConfig, *, member_axis: bool = False):
     next id are kept, so its state is exactly the unbatched run's. ``init``/``train`` stay unbatched.
     """
     nets = ddpg.make_networks(config)
+    vessel = get_vessel(config.vessel)
+    max_rudder = vessel.max_rudder
     n = config.num_envs
     E = config.episodes
     los_params = lambda hp: guidance.LOSParams(kp=hp.kp, kd=hp.kd, lookahead=hp.lookahead,  # noqa: E731
@@ -101,7 +106,7 @@ def make_train(config: TrainConfig, *, member_axis: bool = False):
 
     def init(key, hp: HyperParams) -> TrainState:
         k_agent, k_env, k_run = jax.random.split(key, 3)
-        params = env_params(config, hp)
+        params = env_params(config, hp, vessel)
         obs, env_state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_env, n), params)
         first_id = -config.random_episodes
         ships = Ships(env_state=env_state, obs=obs,
@@ -123,23 +128,23 @@ def make_train(config: TrainConfig, *, member_axis: bool = False):
         s = ts.ships
         ep = s.episode
         if config.expert == "los":
-            expert_rudder, y_int = guidance.los_pd(s.obs, los_params(hp)), s.y_int
+            expert_rudder, y_int = guidance.los_pd(s.obs, los_params(hp), max_rudder), s.y_int
         else:
-            expert_rudder, y_int = guidance.ilos_pd(s.obs, s.y_int, los_params(hp))
-        a_expert = guidance.rudder_to_action(expert_rudder)[:, None]
+            expert_rudder, y_int = guidance.ilos_pd(s.obs, s.y_int, los_params(hp), max_rudder)
+        a_expert = guidance.rudder_to_action(expert_rudder, max_rudder)[:, None]
         frac = 1.0 - (ep - hp.pd_episodes).astype(jnp.float32) / hp.noise_episodes.astype(jnp.float32)
-        std = (hp.noise_std / MAX_RUDDER) * jnp.clip(frac, 0.0, 1.0)
+        std = (hp.noise_std / max_rudder) * jnp.clip(frac, 0.0, 1.0)
         a_actor = nets.actor(ts.agent.actor, s.obs)
         a_rl = jnp.clip(a_actor + std[:, None] * noise, -1.0, 1.0)
         # Expert episodes may fly a noisy command (DART, Laskey et al. 2017) so that the relabelled
         # states cover the expert's own recoveries; the stored label a_expert stays the clean command.
-        a_pd = jnp.clip(a_expert + (hp.expert_noise_std / MAX_RUDDER) * noise, -1.0, 1.0)
+        a_pd = jnp.clip(a_expert + (hp.expert_noise_std / max_rudder) * noise, -1.0, 1.0)
         action = jnp.where((ep < 0)[:, None], rand, jnp.where((ep < hp.pd_episodes)[:, None], a_pd, a_rl))
         return action, y_int, a_expert
 
     def vector_step(ts: TrainState, hp: HyperParams, draws) -> TrainState:
         """All ships one step; ``draws`` are this step's pre-drawn random numbers (one batch a block)."""
-        params = env_params(config, hp)
+        params = env_params(config, hp, vessel)
         s = ts.ships
         action, y_int, a_expert = behaviour(ts, hp, draws["noise"], draws["rand"])
         obs2, env_state, reward, term, trunc, info = jax.vmap(env.step, in_axes=(None, 0, 0, None))(
@@ -204,7 +209,7 @@ def make_train(config: TrainConfig, *, member_axis: bool = False):
 
     def block(ts: TrainState, hp: HyperParams) -> TrainState:
         key, k_draw = jax.random.split(ts.key)
-        draws = draw_block(k_draw, env_params(config, hp))
+        draws = draw_block(k_draw, env_params(config, hp, vessel))
         ts, _ = jax.lax.scan(lambda t, d: (vector_step(t, hp, d), None), ts.replace(key=key), draws)
         n_reg = ts.credit // hp.update_every
         pay = ((ts.blocks + 1) % EXTRA_UPDATE_BLOCKS == 0) | finished(ts)

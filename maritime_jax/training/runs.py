@@ -235,13 +235,19 @@ def save_checkpoint(path: str, ts: TrainState, config: TrainConfig) -> None:
                     trim={_BUFFER_KEY: int(ts.buffer.size) if int(ts.buffer.size) < config.buffer_size else config.buffer_size})
 
 
-def load_run(run_dir: str) -> tuple[TrainConfig, TrainState]:
-    """Config and final state of a run directory."""
+def load_config(run_dir: str) -> TrainConfig:
+    """The :class:`TrainConfig` of a run directory (its ``vessel`` is the vessel the run trained)."""
     cfg_path = os.path.join(run_dir, CONFIG_FILE)
     ckpt_path = os.path.join(run_dir, CHECKPOINT_FILE)
     if not os.path.isfile(cfg_path) or not os.path.isfile(ckpt_path):
         raise RunDirError(f"{run_dir} is not a training run (needs {CONFIG_FILE} and {CHECKPOINT_FILE})")
-    config = config_mod.from_dict(json.load(open(cfg_path)))
+    return config_mod.from_dict(json.load(open(cfg_path)))
+
+
+def load_run(run_dir: str) -> tuple[TrainConfig, TrainState]:
+    """Config and final state of a run directory."""
+    ckpt_path = os.path.join(run_dir, CHECKPOINT_FILE)
+    config = load_config(run_dir)
     init, _, _ = make_train(config)
     hp = config_mod.hyperparams(config)
     shapes = jax.eval_shape(init, jax.random.PRNGKey(config.seed), hp)

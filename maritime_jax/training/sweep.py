@@ -62,6 +62,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from maritime_jax.control import controllers
+from maritime_jax.sim.vessel_io import get_vessel
 from maritime_jax.training import config as config_mod
 from maritime_jax.training.config import FIELDS, TRACED_FIELDS, TrainConfig
 
@@ -664,7 +665,8 @@ def evaluate_members(members, actors, groups, eval_paths) -> list[list[dict]]:
     for group in groups:
         apply = member_actor_apply(group[0].config)
         params = np.stack([actors[m.index] for m in group])
-        res = tracking.run_policies(controllers.rl_controller(apply), params, cases)
+        vessel = get_vessel(group[0].config.vessel)  # static field: one vessel per group
+        res = tracking.run_policies(controllers.rl_controller(apply, vessel.max_rudder), params, cases, vessel)
         res = tracking.Results(**{f.name: getattr(res, f.name) for f in dataclasses.fields(res) if f.name != "track"},
                                track=None)
         import jax

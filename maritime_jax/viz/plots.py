@@ -34,17 +34,15 @@ def _save(fig: Figure, file, dpi: int) -> str:
 
 # ============================================================================= track plots
 
-HULL_BEAM = 32.2 / 230.0
-"""KCS beam over length (B/L)."""
-
 _HULL = np.array([  # body frame (x forward, y to port), length 1 centred on midships
     [0.50, 0.0], [0.38, 0.5], [0.20, 0.5], [-0.42, 0.5], [-0.50, 0.36],
     [-0.50, -0.36], [-0.42, -0.5], [0.20, -0.5], [0.38, -0.5],
 ])
 
 
-def hull_outline(x: float, y: float, psi: float, length: float = 1.0, beam: float = HULL_BEAM) -> np.ndarray:
-    """Ship outline polygon ``(9, 2)`` in earth coordinates (L) at ``(x, y)`` with heading ``psi`` (rad)."""
+def hull_outline(x: float, y: float, psi: float, beam: float, length: float = 1.0) -> np.ndarray:
+    """Ship outline polygon ``(9, 2)`` in earth coordinates (L) at ``(x, y)`` with heading ``psi`` (rad);
+    ``beam`` is the vessel's B/L (:attr:`maritime_jax.sim.Vessel.B` over ``L``)."""
     body = _HULL * np.array([length, beam])
     c, s = math.cos(psi), math.sin(psi)
     rot = np.array([[c, -s], [s, c]])
@@ -54,17 +52,19 @@ def hull_outline(x: float, y: float, psi: float, length: float = 1.0, beam: floa
 class TrackLine:
     """One track for :func:`draw_tracks`: ``position`` (S+1, 2) L, ``psi`` (S+1,) rad, a legend ``label``.
 
-    ``d_rmse`` (L) is appended to the label when given; ``color`` / ``linestyle`` are matplotlib styles.
+    ``d_rmse`` (L) is appended to the label when given; ``color`` / ``linestyle`` are matplotlib styles;
+    ``beam`` (the vessel's B/L) draws hull outlines along the track where there are headings.
     """
 
     def __init__(self, position, psi=None, label: str | None = None, d_rmse: float | None = None,
-                 color: str | None = None, linestyle: str = "-"):
+                 color: str | None = None, linestyle: str = "-", beam: float | None = None):
         self.position = np.asarray(position, dtype=float).reshape(-1, 2)
         self.psi = None if psi is None else np.asarray(psi, dtype=float).reshape(-1)
         self.label = label
         self.d_rmse = d_rmse
         self.color = color
         self.linestyle = linestyle
+        self.beam = beam
 
 
 def _wind_arrow(ax, wind_speed: float, wind_dir: float, invert_y: bool) -> None:
@@ -83,8 +83,9 @@ def draw_tracks(ax, waypoints, tracks: Sequence[TrackLine], *, wind_speed: float
     """Draw a desired path and one or more actual tracks on ``ax``.
 
     The desired path is the polyline through ``waypoints`` (K, 2) with waypoint markers (the first
-    one as a start marker); each track is a line with ``outlines`` hull outlines (scaled to L)
-    evenly spaced in time when it has headings; a wind arrow is drawn when ``wind_speed > 0``.
+    one as a start marker); each track is a line with ``outlines`` hull outlines (scaled to L, of the
+    track's ``beam``) evenly spaced in time when it has headings and a beam; a wind arrow is drawn
+    when ``wind_speed > 0``.
     Equal aspect, axes in L. ``invert_y`` (default) draws y downwards as the authors' figures do
     (so a positive-yaw, starboard turn is clockwise on the page and "eight-bottom-first" starts with
     the bottom circle).
@@ -100,10 +101,10 @@ def draw_tracks(ax, waypoints, tracks: Sequence[TrackLine], *, wind_speed: float
         if tr.d_rmse is not None:
             label = f"{label} ($d_{{RMSE}}$={tr.d_rmse:.4f} L)"
         ax.plot(tr.position[:, 0], tr.position[:, 1], tr.linestyle, color=color, lw=1.4, label=label, zorder=3)
-        if tr.psi is not None and outlines > 0 and len(tr.psi) > 0:
+        if tr.psi is not None and tr.beam is not None and outlines > 0 and len(tr.psi) > 0:
             idx = np.unique(np.linspace(0, len(tr.psi) - 1, outlines).round().astype(int))
             for k in idx:
-                poly = hull_outline(tr.position[k, 0], tr.position[k, 1], tr.psi[k])
+                poly = hull_outline(tr.position[k, 0], tr.position[k, 1], tr.psi[k], tr.beam)
                 ax.add_patch(Polygon(poly, closed=True, fc=color, ec="k", lw=0.7, alpha=0.9, zorder=4))
     if wind_speed > 0:
         _wind_arrow(ax, wind_speed, wind_dir, invert_y)
@@ -121,9 +122,9 @@ def draw_tracks(ax, waypoints, tracks: Sequence[TrackLine], *, wind_speed: float
 
 def save_track_plot(file, waypoints, position, psi=None, *, d_rmse: float | None = None, wind_speed: float = 0.0,
                     wind_dir: float = 0.0, title: str | None = None, label: str = "track",
-                    figsize=(6.0, 5.5), dpi: int = 120, invert_y: bool = True) -> str:
-    """One case as a PNG: desired path, waypoints, the track with hull outlines, wind arrow, d_RMSE in
-    the title. Returns the file name."""
+                    beam: float | None = None, figsize=(6.0, 5.5), dpi: int = 120, invert_y: bool = True) -> str:
+    """One case as a PNG: desired path, waypoints, the track with hull outlines (of ``beam`` = B/L),
+    wind arrow, d_RMSE in the title. Returns the file name."""
     fig = _new_figure(figsize)
     ax = fig.add_subplot()
     full_title = title or "track"
@@ -131,7 +132,7 @@ def save_track_plot(file, waypoints, position, psi=None, *, d_rmse: float | None
         full_title += f"\n$d_{{RMSE}}$ = {d_rmse:.4f} L"
     if wind_speed > 0:
         full_title += f", $V_w$ = {wind_speed:g}, $\\beta_w$ = {wind_dir:.3f} rad"
-    draw_tracks(ax, waypoints, [TrackLine(position, psi, label=label)], wind_speed=wind_speed,
+    draw_tracks(ax, waypoints, [TrackLine(position, psi, label=label, beam=beam)], wind_speed=wind_speed,
                 wind_dir=wind_dir, title=full_title, invert_y=invert_y)
     return _save(fig, file, dpi)
 

@@ -1,0 +1,130 @@
+"""The float64 reference model of any :class:`~maritime_jax.sim.vessel.Vessel` (NumPy/SciPy, per ship).
+
+One reference for the tests and the scipy baseline of ``bench sim``. It shares only the vessel data
+with the JAX model, not its algebra: the equations keep the specs' literal forms (``kcs_mmg.md`` for
+``hull_form="beta"``, ``kvlcc2_mmg.md`` for ``"vprime"``): ``J`` in the denominator of the slipstream
+term, ``alpha_R = delta - atan2(-v_R, u_R)`` (beta) or ``delta - atan2(v_R, u_R)`` with
+``v_R = U·gamma_R·beta_R`` (vprime), ``gamma_w = atan2(-v_rw, -u_rw)``, the dimensional propeller
+formulas, the wake change always evaluated, and a 3x3 mass matrix inverted in float64.
+
+The rudder is an ordinary ODE state, ``delta_dot = clip((delta_c - delta)/T_R, -rate, rate)``, and the
+seven states are integrated together by scipy ``solve_ivp`` (DOP853, rtol 1e-10, atol 1e-12 by
+default), restarted at every step with ``delta_c`` held. Units are the model's non-dimensional ones.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from maritime_jax.sim.vessel import Vessel, field_info
+
+RTOL, ATOL = 1e-10, 1e-12
+
+
+class Reference:
+    """Float64 model of ``vessel``: :meth:`rhs` for ``solve_ivp``, :meth:`derivatives`, :meth:`step`."""
+
+    def __init__(self, vessel: Vessel):
+        self.vessel = vessel
+        self.form = vessel.hull_form
+        self.p = {k: float(getattr(vessel, k)) for k, v in field_info().items() if not v["static"]}
+        p = self.p
+        m, xG = p["m"], p["xG"]
+        mass = np.array([[m + p["mx"], 0.0, 0.0],
+                         [0.0, m + p["my"], m * xG],
+                         [0.0, m * xG, m * p["kzz"] ** 2 + m * xG**2 + p["Jz"]]])
+        self.mass = mass
+        self._minv = [[float(x) for x in row] for row in np.linalg.inv(mass)]
+
+    def forces(self, s, wind_speed=0.0, wind_dir=0.0):
+        """Body forces ``(X, Y, N)`` at state ``s = [u, v, r, x, y, psi, delta]`` (non-dimensional)."""
+        p = self.p
+        u, v, r, _x, _y, psi, delta = (float(a) for a in s)
+        beta = math.atan2(-v, u)
+        U = math.hypot(u, v)
+        if self.form == "beta":
+            a, b, scale, res = beta, r, 1.0, p["X0"] * u * u
+        else:
+            a, b, scale, res = v / U, r / U, U * U, p["X0"] * U * U
+        # Hull.
+        XH = res + scale * (p["Xaa"] * a**2 + p["Xar"] * a * b + p["Xrr"] * b**2 + p["Xaaaa"] * a**4)
+        YH = scale * (p["Ya"] * a + p["Yr"] * b + p["Yaaa"] * a**3 + p["Yaar"] * a**2 * b + p["Yarr"] * a * b**2
+                      + p["Yrrr"] * b**3)
+        NH = scale * (p["Na"] * a + p["Nr"] * b + p["Naaa"] * a**3 + p["Naar"] * a**2 * b + p["Narr"] * a * b**2
+                      + p["Nrrr"] * b**3)
+        # Propeller, with the wake change in manoeuvring.
+        beta_p = beta - p["xP"] * b
+        c2 = p["wake_C2_pos"] if beta_p > 0 else p["wake_C2_neg"]
+        one_minus_wP = p["one_minus_wP0"] * (1.0 + (1.0 - math.exp(-p["wake_C1"] * abs(beta_p))) * (c2 - 1.0))
+        n, Dp = p["n_P"], p["Dp"]
+        J = u * p["U"] * one_minus_wP / (n * Dp)
+        KT = p["kt0"] + p["kt1"] * J + p["kt2"] * J**2
+        XP = p["one_minus_tP"] * KT * Dp**4 * n**2 / (0.5 * p["L"] * p["d"] * p["U"] ** 2)
+        # Rudder.
+        eta, kappa = p["eta"], p["kappa"]
+        uR = p["eps"] * one_minus_wP * u * math.sqrt(
+            eta * (1.0 + kappa * (math.sqrt(1.0 + 8.0 * KT / (math.pi * J**2)) - 1.0)) ** 2 + (1.0 - eta))
+        gamma = p["gammaR_pos"] if beta - p["gammaR_lever"] * b > 0 else p["gammaR_neg"]
+        if self.form == "beta":
+            vR = gamma * (v + p["lR"] * r)
+            alpha = delta - math.atan2(-vR, uR)
+        else:
+            vR = U * gamma * (beta - p["lR"] * b)
+            alpha = delta - math.atan2(vR, uR)
+        FN = p["AR_over_Ld"] * p["f_alpha"] * (uR**2 + vR**2) * math.sin(alpha)
+        XR = -p["one_minus_tR"] * FN * math.sin(delta)
+        YR = -(1.0 + p["aH"]) * FN * math.cos(delta)
+        NR = -(p["xR"] + p["aH"] * p["xH"]) * FN * math.cos(delta)
+        # Coriolis / centripetal.
+        m, xG, c = p["m"], p["xG"], p["coriolis_added_mass"]
+        XC = (m + c * p["my"]) * v * r + m * xG * r**2
+        YC = -(m + c * p["mx"]) * u * r
+        NC = -m * xG * u * r
+        # Wind, only when there is wind.
+        XW = YW = NW = 0.0
+        if wind_speed > 0.0:
+            u_rw = u - wind_speed * math.cos(wind_dir - psi)
+            v_rw = v - wind_speed * math.sin(wind_dir - psi)
+            q = p["air_ratio"] * (u_rw**2 + v_rw**2)
+            gamma_w = math.atan2(-v_rw, -u_rw)
+            XW = math.cos(gamma_w) * p["Ax"] * q
+            YW = math.sin(gamma_w) * p["Ay"] * q
+            NW = 0.5 * math.sin(gamma_w) * p["Ay"] * p["L_oa"] * q
+        return XH + XR + XP + XC + XW, YH + YR + YC + YW, NH + NR + NC + NW
+
+    def rhs(self, _t, s, delta_c, wind_speed=0.0, wind_dir=0.0):
+        """``s_dot`` as a list (the ``solve_ivp`` right-hand side); ``delta_c`` is clipped to the limit."""
+        p, M = self.p, self._minv
+        X, Y, N = self.forces(s, wind_speed, wind_dir)
+        u, v, r, psi, delta = float(s[0]), float(s[1]), float(s[2]), float(s[5]), float(s[6])
+        lim, rate = p["max_rudder"], p["rudder_rate"]
+        dc = min(max(float(delta_c), -lim), lim)
+        return [M[0][0] * X, M[1][1] * Y + M[1][2] * N, M[2][1] * Y + M[2][2] * N,
+                u * math.cos(psi) - v * math.sin(psi), u * math.sin(psi) + v * math.cos(psi), r,
+                min(max((dc - delta) / p["T_rudder"], -rate), rate)]
+
+    def derivatives(self, s, delta_c, wind_speed=0.0, wind_dir=0.0) -> np.ndarray:
+        """``s_dot`` (float64, shape (7,))."""
+        return np.array(self.rhs(0.0, s, delta_c, wind_speed, wind_dir))
+
+    def step(self, s, delta_c, wind_speed=0.0, wind_dir=0.0, dt=0.3, rtol=RTOL, atol=ATOL) -> np.ndarray:
+        """State (float64, (7,)) after ``dt`` with ``delta_c`` held: one fresh DOP853 solve."""
+        sol = solve_ivp(self.rhs, (0.0, dt), np.asarray(s, dtype=np.float64), method="DOP853", rtol=rtol, atol=atol,
+                        args=(delta_c, wind_speed, wind_dir))
+        if not sol.success:
+            raise RuntimeError(sol.message)
+        return sol.y[:, -1]
+
+    def rollout(self, s0, controller, n_steps, wind_speed=0.0, wind_dir=0.0, step_fn=None, dt=0.3):
+        """States ``(n_steps + 1, 7)`` of a closed-loop run; ``controller(k, s) -> delta_c`` per step.
+
+        ``step_fn(s, delta_c, wind_speed, wind_dir)`` defaults to :meth:`step` with ``dt``.
+        """
+        step_fn = step_fn or (lambda s, dc, ws, wd: self.step(s, dc, ws, wd, dt=dt))
+        out = [np.asarray(s0, dtype=np.float64)]
+        for k in range(n_steps):
+            out.append(np.asarray(step_fn(out[-1], controller(k, out[-1]), wind_speed, wind_dir), np.float64))
+        return np.stack(out)

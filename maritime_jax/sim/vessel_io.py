@@ -1,0 +1,152 @@
+"""Built-in vessels by name, and vessels as JSON files (units and the source of every number).
+
+File format (``FORMAT``)::
+
+    {"format": "maritime-jax vessel 1", "name": "kcs", "hull_form": {"value": "beta", "source": "..."},
+     "fields": {"L": {"value": 230.0, "unit": "m", "source": "...", "doc": "..."}, ...}}
+
+Every :class:`~maritime_jax.sim.vessel.Vessel` field must appear exactly once under ``fields``, as
+``{"value": number, ...}`` or a bare number; ``unit``, when given, must be the field's unit; ``source``
+and ``doc`` are free text. Floats are written with ``repr``, so a written file loads back to the
+identical vessel. Any problem raises ``ValueError`` with one line naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+from maritime_jax.sim.vessel import HULL_FORMS, Vessel, field_info
+from maritime_jax.sim.vessels.kcs import KCS, KCS_SOURCES
+from maritime_jax.sim.vessels.kvlcc2 import KVLCC2, KVLCC2_SOURCES
+
+FORMAT = "maritime-jax vessel 1"
+BUILTIN: dict[str, tuple[Vessel, dict[str, str]]] = {"kcs": (KCS, KCS_SOURCES), "kvlcc2": (KVLCC2, KVLCC2_SOURCES)}
+"""Built-in vessels: ``name -> (vessel, {field: source})``."""
+DESCRIPTIONS = {
+    "kcs": "KRISO Container Ship, full scale (L 230 m), Fn 0.26; MMG in beta (kcs_mmg.md)",
+    "kvlcc2": "KVLCC2 tanker, L7 model (L 7 m), U0 1.179 m/s; MMG standard method (Yasukawa & Yoshimura 2015)",
+}
+_POSITIVE = ("L", "B", "d", "U", "m", "n_P", "Dp", "max_rudder", "T_rudder", "rudder_rate", "u_max", "v_max",
+             "r_max", "wind_max")
+
+
+def _data_fields() -> dict[str, dict]:
+    return {k: v for k, v in field_info().items() if not v["static"]}
+
+
+def is_vessel_file(spec: str) -> bool:
+    """Whether ``spec`` names a file (ends in .json or contains a path separator) rather than a built-in."""
+    return spec.lower().endswith(".json") or os.sep in spec or (os.altsep is not None and os.altsep in spec)
+
+
+def get_vessel(spec: str | Vessel) -> Vessel:
+    """A built-in vessel by name (``kcs``, ``kvlcc2``) or a vessel JSON file by path; a Vessel passes through."""
+    if isinstance(spec, Vessel):
+        return spec
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"vessel must be a built-in name ({', '.join(BUILTIN)}) or a .json file, got {spec!r}")
+    if is_vessel_file(spec):
+        return load_vessel(spec)
+    if spec.lower() not in BUILTIN:
+        raise ValueError(f"unknown vessel {spec!r}; built-in vessels: {', '.join(BUILTIN)} (or a path to a vessel "
+                         f".json file)")
+    return BUILTIN[spec.lower()][0]
+
+
+def vessel_to_dict(vessel: Vessel, sources: dict[str, str] | None = None) -> dict:
+    """The JSON document of ``vessel`` (sources default to the built-in vessel of the same name)."""
+    if sources is None:
+        sources = BUILTIN[vessel.name][1] if vessel.name in BUILTIN and BUILTIN[vessel.name][0] is vessel else {}
+    fields = {}
+    for name, info in _data_fields().items():
+        fields[name] = {"value": float(getattr(vessel, name)), "unit": info["unit"],
+                        "source": sources.get(name, ""), "doc": info["doc"]}
+    return {"format": FORMAT, "name": vessel.name,
+            "hull_form": {"value": vessel.hull_form, "source": sources.get("hull_form", "")}, "fields": fields}
+
+
+def save_vessel(vessel: Vessel, path: str, sources: dict[str, str] | None = None) -> None:
+    """Write ``vessel`` as a JSON file (see the module docstring)."""
+    text = json.dumps(vessel_to_dict(vessel, sources), indent=2, ensure_ascii=False, allow_nan=False)
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text + "\n")
+
+
+def load_vessel(path: str) -> Vessel:
+    """Read a vessel JSON file; ``ValueError`` (one line, naming the field) on any problem."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = json.load(f)
+    except OSError as e:
+        raise ValueError(f"vessel file {path}: {e.strerror or e}") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"vessel file {path}: not valid JSON ({e.msg}, line {e.lineno})") from None
+    return vessel_from_dict(doc, where=f"vessel file {path}")
+
+
+def vessel_from_dict(doc, where: str = "vessel") -> Vessel:
+    """A :class:`Vessel` from its JSON document (:func:`vessel_to_dict`), fully validated."""
+    def fail(msg):
+        raise ValueError(f"{where}: {msg}")
+
+    if not isinstance(doc, dict):
+        fail("expected a JSON object")
+    unknown = sorted(set(doc) - {"format", "name", "hull_form", "fields"})
+    if unknown:
+        fail(f"unknown key(s) {', '.join(map(repr, unknown))}; expected format, name, hull_form, fields")
+    if doc.get("format", FORMAT) != FORMAT:
+        fail(f"format must be {FORMAT!r}, got {doc.get('format')!r}")
+    name = doc.get("name")
+    if not isinstance(name, str) or not name:
+        fail("missing or empty 'name'")
+    form = doc.get("hull_form")
+    form = form.get("value") if isinstance(form, dict) else form
+    if form not in HULL_FORMS:
+        fail(f"hull_form must be one of {', '.join(HULL_FORMS)}, got {form!r}")
+    fields = doc.get("fields")
+    if not isinstance(fields, dict):
+        fail("missing 'fields' object")
+    spec = _data_fields()
+    unknown = [k for k in fields if k not in spec]
+    if unknown:
+        fail(f"unknown field {unknown[0]!r}")
+    missing = [k for k in spec if k not in fields]
+    if missing:
+        fail(f"missing field {missing[0]!r} ({spec[missing[0]]['doc']}, {spec[missing[0]]['unit']})")
+    values = {k: _field_value(k, fields[k], spec[k]["unit"], fail) for k in spec}
+    vessel = Vessel(name=name, hull_form=form, **values)
+    try:
+        validate_vessel(vessel)
+    except ValueError as e:
+        fail(str(e))
+    return vessel
+
+
+def _field_value(name, entry, unit, fail) -> float:
+    if isinstance(entry, dict):
+        extra = sorted(set(entry) - {"value", "unit", "source", "doc"})
+        if extra:
+            fail(f"field {name!r}: unknown key(s) {', '.join(map(repr, extra))}")
+        if "unit" in entry and entry["unit"] != unit:
+            fail(f"field {name!r} has unit {entry['unit']!r}, expected {unit!r}")
+        if "value" not in entry:
+            fail(f"field {name!r} has no 'value'")
+        entry = entry["value"]
+    if isinstance(entry, bool) or not isinstance(entry, (int, float)):
+        fail(f"field {name!r} must be a number, got {entry!r}")
+    if not math.isfinite(entry):
+        fail(f"field {name!r} must be finite, got {entry!r}")
+    return float(entry)
+
+
+def validate_vessel(vessel: Vessel) -> None:
+    """Physical sanity of a concrete vessel: ``ValueError`` naming the first bad field."""
+    for name in _POSITIVE:
+        if not float(getattr(vessel, name)) > 0.0:
+            raise ValueError(f"field {name!r} must be positive, got {float(getattr(vessel, name))!r}")
+    if not 0.0 < vessel.u_min < vessel.u_max:
+        raise ValueError(f"fields 'u_min', 'u_max' must satisfy 0 < u_min < u_max, got {vessel.u_min!r}, {vessel.u_max!r}")
+    if vessel.max_rudder > math.pi / 2:
+        raise ValueError(f"field 'max_rudder' must be at most pi/2 rad, got {vessel.max_rudder!r}")
