@@ -44,6 +44,14 @@ DT = 0.3
 #   2         0.0050 %        0.015°                        1.2e-4
 #   4         0.0009 %        0.0045°                       2.2e-5
 # 1 fails the zig-zag criterion, so 2 is the smallest count that meets both (with >= 30x margin).
+# KVLCC2 (tests/test_kvlcc2.py; manoeuvres of kvlcc2_mmg.md, linearly interpolated, both directions):
+#   substeps  dt = 0.01 (the spec's manoeuvre step)   dt = 0.3 (the environment step)
+#   1         0.0001 %, 0.0000°                       0.042 %, 0.073°
+#   2         0.0002 %, 0.0000°                       0.0007 %, 0.074°
+#   3         0.0002 %, 0.0000°                       0.0023 %, 0.0032°
+# 1 meets both criteria for KVLCC2 too, but its heading error at dt = 0.3 is of the size that made a
+# KCS zig-zag switch a step late (a near-threshold crossing is luck of the grid), so the default stays
+# 2 for every vessel: the same time scale in L/U (both rudders slew ~93° per L/U) and >= 6x margin.
 DEFAULT_SUBSTEPS = 2
 """RK4 sub-steps per 0.3 step at the default accuracy (more where the state is stiff, see step_soa)."""
 MAX_SUBSTEPS = 256
