@@ -1,8 +1,9 @@
-"""Scaling benchmark of the vectorised KCS simulator: ship-steps/s vs ships, 1 vs 2 host devices.
+"""Scaling benchmark of the vectorised simulator: ship-steps/s vs ships, 1 vs 2 host devices.
 
-    python benchmarks/bench_sim.py --out benchmarks/results
+    python benchmarks/bench_sim.py --out benchmarks/results [--vessel kvlcc2]
 
-Writes ``sim.json`` (all measurements) and ``sim_scaling.png`` (log-log) to ``--out``. The CPU
+Writes ``sim.json`` (all measurements) and ``sim_scaling.png`` (log-log) to ``--out`` (``sim_<vessel>.json``
+and ``sim_scaling_<vessel>.png`` for another vessel than KCS). The CPU
 device count is fixed when JAX starts, so every device count runs in its own subprocess with
 ``XLA_FLAGS=--xla_force_host_platform_device_count=D``; the parent also times the scipy
 ``solve_ivp`` baseline (one ship, one solve per step) for the speed-up ratio.
@@ -29,10 +30,12 @@ def worker(args) -> None:
     from maritime_jax.bench.sim import bench_sim, configure_host
 
     configure_host()  # XLA_FLAGS already fixes the device count; this adds the vector width
+    from maritime_jax.sim import get_vessel
 
+    vessel = get_vessel(args.vessel)
     for n in args.ships:
         res = bench_sim(n, steps_for(n, args.budget), substeps=args.substeps, devices=args.devices,
-                        repeats=args.repeats)
+                        repeats=args.repeats, vessel=vessel)
         print(json.dumps(res), flush=True)
 
 
@@ -42,7 +45,7 @@ def run_devices(devices: int, args) -> list[dict]:
                      if not f.startswith("--xla_force_host_platform_device_count"))
     env["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={devices}".strip()
     cmd = [sys.executable, __file__, "--worker", "--devices", str(devices), "--repeats", str(args.repeats),
-           "--budget", str(args.budget), "--ships", *map(str, args.ships)]
+           "--budget", str(args.budget), "--vessel", args.vessel, "--ships", *map(str, args.ships)]
     if args.substeps:
         cmd += ["--substeps", str(args.substeps)]
     out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
@@ -70,7 +73,7 @@ def plot(result: dict, path: str) -> None:
     ax.set_xlabel("ships simulated in parallel")
     ax.set_ylabel("ship-steps per second (wall clock)")
     m = result["machine"]
-    ax.set_title(f"KCS MMG step (RK4, {m['substeps']} sub-steps, wind) on {m['cores']} CPU cores")
+    ax.set_title(f"{m.get('vessel', 'kcs').upper()} MMG step (RK4, {m['substeps']} sub-steps, wind) on {m['cores']} CPU cores")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
@@ -87,6 +90,7 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--substeps", type=int, default=None)
     p.add_argument("--scipy-steps", type=int, default=300)
+    p.add_argument("--vessel", default="kcs", help="built-in vessel name or vessel .json file (default kcs)")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--devices", type=int, default=1, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -97,15 +101,15 @@ def main(argv=None) -> int:
     os.makedirs(args.out, exist_ok=True)
     t0 = time.time()
     from maritime_jax.bench.sim import bench_scipy  # the parent only runs scipy
-    from maritime_jax.sim import DEFAULT_SUBSTEPS
+    from maritime_jax.sim import DEFAULT_SUBSTEPS, get_vessel
 
-    scipy = bench_scipy(steps=args.scipy_steps)
+    scipy = bench_scipy(steps=args.scipy_steps, vessel=get_vessel(args.vessel))
     print(f"scipy solve_ivp {scipy['method']}: {scipy['ship_steps_per_s']:.0f} ship-steps/s", flush=True)
     runs = {}
     for d in args.devices_list:
         runs[str(d)] = run_devices(d, args)
     result = {
-        "machine": {"cores": os.cpu_count(), "substeps": args.substeps or DEFAULT_SUBSTEPS,
+        "machine": {"cores": os.cpu_count(), "substeps": args.substeps or DEFAULT_SUBSTEPS, "vessel": args.vessel,
                     "platform": runs[str(args.devices_list[0])][0]["platform"], "python": sys.version.split()[0],
                     "jax_version": runs[str(args.devices_list[0])][0]["jax_version"]},
         "scipy": scipy,
@@ -114,10 +118,11 @@ def main(argv=None) -> int:
                              for d, rows in runs.items()},
         "wall_s": time.time() - t0,
     }
-    with open(os.path.join(args.out, "sim.json"), "w") as f:
+    tag = "" if args.vessel == "kcs" else "_" + "".join(c if c.isalnum() else "_" for c in args.vessel)
+    with open(os.path.join(args.out, f"sim{tag}.json"), "w") as f:
         json.dump(result, f, indent=1)
-    plot(result, os.path.join(args.out, "sim_scaling.png"))
-    print(f"wrote {args.out}/sim.json and {args.out}/sim_scaling.png in {result['wall_s']:.0f} s")
+    plot(result, os.path.join(args.out, f"sim_scaling{tag}.png"))
+    print(f"wrote {args.out}/sim{tag}.json and {args.out}/sim_scaling{tag}.png in {result['wall_s']:.0f} s")
     return 0
 
 

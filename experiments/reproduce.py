@@ -46,7 +46,7 @@ def run_all(ctx: common.Context, command: str | None = None) -> dict:
                  "ablation_protocol_episodes": ctx.config("ablation").episodes,
                  "config_overrides": dict(ctx.overrides),
                  "calm_paths": list(ctx.calm_paths), "wind_cases": [[p, list(w)] for p, w in ctx.wind_cases],
-                 "random_goal_episodes": ctx.random_goal_episodes},
+                 "random_goal_episodes": ctx.random_goal_episodes, "vessel": ctx.vessel},
         "paper": {"calm_rl": common.PAPER_CALM_RL, "wind_rl": common.PAPER_WIND_RL, "fig7": common.PAPER_FIG7,
                   "ablation": common.PAPER_ABLATION, "fig2": common.PAPER_FIG2},
         "training": {w: ctx.training_record(w) for w in ("expert", "ablation")},
@@ -126,7 +126,11 @@ def _training_table(res: dict) -> str:
 
 def render_report(res: dict) -> str:
     m, mode, tm = res["meta"], res["mode"], res["timings"]
+    vessel = mode.get("vessel", "kcs")
     out = ["# Reproduction report: Alam & Carlucho (2024), expert-seeded DDPG for KCS path following", ""]
+    if vessel != "kcs":
+        out += [f"**Vessel: {vessel}, not the paper's KCS.** The paper's figures are for KCS; the comparisons "
+                "with them below are for orientation only.", ""]
     out.append(f"Generated {m['date']} by `{m.get('command') or 'experiments.reproduce'}`.")
     out.append("")
     out.append(f"**Mode: {'quick' if mode['quick'] else 'full'}.** {mode['note']}.")

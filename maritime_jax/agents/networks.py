@@ -1,13 +1,16 @@
 """Actor and critic networks of the paper's DDPG (TF-Agents layouts) as small flax factories.
 
-Actor: obs (4) -> fc(64, 64) relu -> 1, tanh: the rudder command as a fraction of 35°.
+Actor: obs (4) -> fc(64, 64) relu -> 1, tanh: the rudder command as a fraction of the rudder limit (35°).
 Critic (TF-Agents ``CriticNetwork``): obs -> fc(32, 32); action -> fc(16, 16); concat ->
 fc(64, 64) -> Q. Hidden kernels use TF-Agents' VarianceScaling(1/3, fan_in, uniform); the output
 layers are uniform in ±0.003, as in TF-Agents' DDPG examples.
 
 Observations are scaled by the fixed :data:`OBS_SCALE` before the first layer (a decision of ours: the
 raw distance reaches 27 L while the yaw rate is ~0.4, and fixed scaling keeps the function pure and
-the same in training and evaluation).
+the same in training and evaluation). It is not a vessel property: the observation is already
+non-dimensional in the vessel's own units (errors and distances in ship lengths, yaw rate in U/L),
+so the scales are those of the task (paths of 8-27 L) and of a ship turning in a few lengths, which
+is what both built-in hulls do (35° steady turn: r = 0.38 KCS, 0.35 KVLCC2).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 OBS_SCALE = jnp.array([0.25, 1.0 / jnp.pi, 1.0 / 25.0, 2.5], jnp.float32)
-"""Per-feature scale of ``[e (L), chi_e (rad), d (L), r (U_des/L)]``."""
+"""Per-feature scale of ``[e (L), chi_e (rad), d (L), r (U/L)]`` (task scales, the same for every vessel)."""
 
 _hidden_init = nn.initializers.variance_scaling(1.0 / 3.0, "fan_in", "uniform")
 
