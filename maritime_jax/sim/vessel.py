@@ -56,6 +56,7 @@ class Vessel:
     B: float = _data("m", "beam (plots draw the hull with B/L)")
     d: float = _data("m", "draught")
     U: float = _data("m/s", "speed unit: the design / approach speed to which speeds are scaled")
+    T_full: float = _data("s", "L/U of the full-scale ship: the time unit of full-scale times (rudder rate, IMO's L/V)")
     # Mass and inertia.
     m: float = _data("0.5 rho L^2 d", "mass m'")
     mx: float = _data("0.5 rho L^2 d", "added mass in surge m_x'")

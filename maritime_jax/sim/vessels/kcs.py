@@ -34,6 +34,7 @@ KCS, KCS_SOURCES = described(
     B=(_B, f"{_PART}: B 32.2 m"),
     d=(_D, f"{_PART}: d (d_em) 10.8 m"),
     U=(_U, f"{_PART}: U_des = 0.26·sqrt(g·L), g = 9.80665 m/s²"),
+    T_full=(_L / _U, f"{_PART}: L/U_des (the model is full scale)"),
     m=(_CB * _L * _B * _D / _N, f"{_PART}: m' = C_b·L·B·d / (0.5·L²·d), C_b 0.651"),
     mx=(1790.85 / _N, f"{_PART}: m_x' = 1790.85 / (0.5·L²·d)"),
     my=(44324.18 / _N, f"{_PART}: m_y' = 44324.18 / (0.5·L²·d)"),

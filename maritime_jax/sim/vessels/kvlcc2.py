@@ -65,6 +65,7 @@ KVLCC2, KVLCC2_SOURCES = described(
     B=(_B, f"{_PART}: B 1.27 m"),
     d=(_D, f"{_PART}: d 0.46 m"),
     U=(_U0, f"{_YY}, Sect. 5.1: U0 1.179 m/s (Fn 0.142, 15.5 kn full scale)"),
+    T_full=(_T_FULL, "kvlcc2_mmg.md steering gear: full scale L = 320 m over U0 = 15.5 kn"),
     m=(_VOL / (0.5 * _L**2 * _D), f"{_PART}: m' = ∇/(0.5·L²·d), ∇ 3.27 m³"),
     mx=(0.022, f"{_HULL}: m_x'"),
     my=(0.223, f"{_HULL}: m_y'"),
