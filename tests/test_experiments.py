@@ -7,6 +7,7 @@ import pytest
 
 from experiments import common, reproduce
 from maritime_jax import cli
+from maritime_jax.sim import KCS
 from maritime_jax.tasks.tracking import TABLE3_WIND_CASES
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -93,8 +94,9 @@ def _direct_evaluation(r):
     out = []
     for p, w, x in rows:
         one = ev.make_cases([p], [w], product=False, pad_waypoints=pad.waypoints.shape[1], pad_steps=pad.t_max)
-        rl = ev.results_to_records(one, ev.run_cases(controllers.rl_controller(actor_apply), params, one))[0]
-        pd = ev.results_to_records(one, ev.run_cases(*controllers.pd_controller(), one))[0]
+        rl = ev.results_to_records(one, ev.run_cases(controllers.rl_controller(actor_apply, KCS.max_rudder), params,
+                                                     one, KCS))[0]
+        pd = ev.results_to_records(one, ev.run_cases(*controllers.pd_controller(KCS.max_rudder), one, KCS))[0]
         out.append((p, w, x, rl, pd))
     return out
 
@@ -132,7 +134,8 @@ def test_tiny_reproduce_random_goals_equal_a_python_loop(tiny):
     p = env.EnvParams(max_steps=te["config"]["max_steps"], substeps=te["config"]["substeps"])
     step = jax.jit(lambda s, a: env.step(None, s, a, p))
     policies = {"rl": jax.jit(lambda o: jnp.reshape(actor_apply(params, o), ())),
-                "pd": jax.jit(lambda o: guidance.rudder_to_action(guidance.los_pd(o)))}
+                "pd": jax.jit(lambda o: guidance.rudder_to_action(
+                    guidance.los_pd(o, guidance.LOSParams(), KCS.max_rudder), KCS.max_rudder))}
     for who, policy in policies.items():
         reached, passed, steps = [], [], []
         for key in jax.random.split(jax.random.PRNGKey(rg["seed"]), rg["episodes"]):
