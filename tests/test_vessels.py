@@ -142,14 +142,16 @@ def test_vessels_command_lists_and_refuses_to_overwrite(tmp_path, capsys):
 
 
 def test_evaluate_vessel_file_equals_builtin_and_differs_from_the_other_ship(tmp_path):
-    f = tmp_path / "kvlcc2.json"
+    f, fk = tmp_path / "kvlcc2.json", tmp_path / "kcs.json"
     vessel_io.save_vessel(sim.KVLCC2, str(f))
+    vessel_io.save_vessel(sim.KCS, str(fk))
     recs = {}
-    for label, v in (("builtin", "kvlcc2"), ("file", str(f)), ("kcs", "kcs")):
+    for label, v in (("builtin", "kvlcc2"), ("file", str(f)), ("kcs", "kcs"), ("kcs_file", str(fk))):
         out = tmp_path / label
         assert cli.main(["evaluate", "--path", "ellipse-port", "--vessel", v, "--out", str(out), "--no-plots"]) == 0
         recs[label] = json.loads((out / "metrics.json").read_text())[0]
     assert recs["file"] == recs["builtin"] and recs["builtin"]["vessel"] == "kvlcc2"
+    assert recs["kcs_file"] == recs["kcs"]
     assert recs["kcs"]["d_rmse"] != recs["builtin"]["d_rmse"]  # the vessel really reached the dynamics
 
 
@@ -196,3 +198,13 @@ def test_bench_sim_steps_the_given_vessel(monkeypatch):
                                 args[1], args[2], vessel=sim.KVLCC2))
     np.testing.assert_allclose(got, s, rtol=2e-5, atol=2e-5)
     assert bench.bench_sim(ships=3, steps=2, devices=1, repeats=1, vessel=sim.KVLCC2)["vessel"] == "kvlcc2"
+
+
+def test_sweep_groups_members_by_vessel():
+    from maritime_jax.training import sweep
+
+    grid = sweep.parse_grid(["vessel=kcs,kvlcc2"])
+    groups = sweep.group_members(sweep.make_members(TrainConfig(episodes=10, pd_episodes=5), 2, grid))
+    assert [[m.config.vessel for m in g] for g in groups] == [["kcs", "kcs"], ["kvlcc2", "kvlcc2"]]
+    with pytest.raises(sweep.SweepError, match="titanic"):
+        sweep.make_members(TrainConfig(), 1, sweep.parse_grid(["vessel=titanic"]))
