@@ -49,6 +49,16 @@ def test_derivatives_match_reference_over_the_envelope(traced):
     np.testing.assert_array_less(np.abs(got - want) / scale, 2e-4)
 
 
+def test_reference_batch_equals_one_ship_at_a_time():
+    s = _states(50, 9)
+    rng = np.random.default_rng(10)
+    dc, ws, wd = rng.uniform(-1, 1, 50), np.where(rng.random(50) < 0.5, 0.0, rng.uniform(0, 5, 50)), rng.uniform(-4, 4, 50)
+    for vessel in (V, sim.KCS):
+        ref = Reference(vessel)
+        one = np.stack([ref.derivatives(s[i], dc[i], ws[i], wd[i]) for i in range(50)], -1)
+        np.testing.assert_allclose(ref.derivatives_batch(s.T, dc, ws, wd), one, rtol=1e-12, atol=1e-14)
+
+
 def test_hull_form_is_the_mmg_standard():
     """One state checked term by term against kvlcc2_mmg.md: at u = 0.8, v = -0.2, r = 0.3 the hull
     forces are U²·X'_H(v', r') with v' = v/U, r' = r/U (the spec's Y'_v < 0 resists the sway)."""

@@ -15,6 +15,7 @@ default), restarted at every step with ``delta_c`` held. Units are the model's n
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -22,6 +23,12 @@ from scipy.integrate import solve_ivp
 from maritime_jax.sim.vessel import Vessel, field_info
 
 RTOL, ATOL = 1e-10, 1e-12
+SCALAR = SimpleNamespace(atan2=math.atan2, hypot=math.hypot, exp=math.exp, sqrt=math.sqrt, sin=math.sin,
+                         cos=math.cos, where=lambda c, a, b: a if c else b, clip=lambda x, lo, hi: min(max(x, lo), hi))
+"""The math of one ship (Python floats): the scipy baseline's speed, and the tests' default."""
+VECTOR = SimpleNamespace(atan2=np.arctan2, hypot=np.hypot, exp=np.exp, sqrt=np.sqrt, sin=np.sin, cos=np.cos,
+                         where=np.where, clip=np.clip)
+"""The same math elementwise over NumPy arrays (one ship per element)."""
 
 
 class Reference:
@@ -39,12 +46,16 @@ class Reference:
         self.mass = mass
         self._minv = [[float(x) for x in row] for row in np.linalg.inv(mass)]
 
-    def forces(self, s, wind_speed=0.0, wind_dir=0.0):
-        """Body forces ``(X, Y, N)`` at state ``s = [u, v, r, x, y, psi, delta]`` (non-dimensional)."""
-        p = self.p
-        u, v, r, _x, _y, psi, delta = (float(a) for a in s)
-        beta = math.atan2(-v, u)
-        U = math.hypot(u, v)
+    def forces(self, s, wind_speed=0.0, wind_dir=0.0, xp=None):
+        """Body forces ``(X, Y, N)`` at state ``s = [u, v, r, x, y, psi, delta]`` (non-dimensional).
+
+        Scalars by default (Python ``math``); ``xp=VECTOR`` takes the components as NumPy arrays (one
+        ship per element) with the same equations.
+        """
+        p, m_ = self.p, SCALAR if xp is None else xp
+        u, v, r, _x, _y, psi, delta = s
+        beta = m_.atan2(-v, u)
+        U = m_.hypot(u, v)
         if self.form == "beta":
             a, b, scale, res = beta, r, 1.0, p["X0"] * u * u
         else:
@@ -57,54 +68,61 @@ class Reference:
                       + p["Nrrr"] * b**3)
         # Propeller, with the wake change in manoeuvring.
         beta_p = beta - p["xP"] * b
-        c2 = p["wake_C2_pos"] if beta_p > 0 else p["wake_C2_neg"]
-        one_minus_wP = p["one_minus_wP0"] * (1.0 + (1.0 - math.exp(-p["wake_C1"] * abs(beta_p))) * (c2 - 1.0))
+        c2 = m_.where(beta_p > 0, p["wake_C2_pos"], p["wake_C2_neg"])
+        one_minus_wP = p["one_minus_wP0"] * (1.0 + (1.0 - m_.exp(-p["wake_C1"] * abs(beta_p))) * (c2 - 1.0))
         n, Dp = p["n_P"], p["Dp"]
         J = u * p["U"] * one_minus_wP / (n * Dp)
         KT = p["kt0"] + p["kt1"] * J + p["kt2"] * J**2
         XP = p["one_minus_tP"] * KT * Dp**4 * n**2 / (0.5 * p["L"] * p["d"] * p["U"] ** 2)
         # Rudder.
         eta, kappa = p["eta"], p["kappa"]
-        uR = p["eps"] * one_minus_wP * u * math.sqrt(
-            eta * (1.0 + kappa * (math.sqrt(1.0 + 8.0 * KT / (math.pi * J**2)) - 1.0)) ** 2 + (1.0 - eta))
-        gamma = p["gammaR_pos"] if beta - p["gammaR_lever"] * b > 0 else p["gammaR_neg"]
+        uR = p["eps"] * one_minus_wP * u * m_.sqrt(
+            eta * (1.0 + kappa * (m_.sqrt(1.0 + 8.0 * KT / (math.pi * J**2)) - 1.0)) ** 2 + (1.0 - eta))
+        gamma = m_.where(beta - p["gammaR_lever"] * b > 0, p["gammaR_pos"], p["gammaR_neg"])
         if self.form == "beta":
             vR = gamma * (v + p["lR"] * r)
-            alpha = delta - math.atan2(-vR, uR)
+            alpha = delta - m_.atan2(-vR, uR)
         else:
             vR = U * gamma * (beta - p["lR"] * b)
-            alpha = delta - math.atan2(vR, uR)
-        FN = p["AR_over_Ld"] * p["f_alpha"] * (uR**2 + vR**2) * math.sin(alpha)
-        XR = -p["one_minus_tR"] * FN * math.sin(delta)
-        YR = -(1.0 + p["aH"]) * FN * math.cos(delta)
-        NR = -(p["xR"] + p["aH"] * p["xH"]) * FN * math.cos(delta)
+            alpha = delta - m_.atan2(vR, uR)
+        FN = p["AR_over_Ld"] * p["f_alpha"] * (uR**2 + vR**2) * m_.sin(alpha)
+        XR = -p["one_minus_tR"] * FN * m_.sin(delta)
+        YR = -(1.0 + p["aH"]) * FN * m_.cos(delta)
+        NR = -(p["xR"] + p["aH"] * p["xH"]) * FN * m_.cos(delta)
         # Coriolis / centripetal.
         m, xG, c = p["m"], p["xG"], p["coriolis_added_mass"]
         XC = (m + c * p["my"]) * v * r + m * xG * r**2
         YC = -(m + c * p["mx"]) * u * r
         NC = -m * xG * u * r
         # Wind, only when there is wind.
-        XW = YW = NW = 0.0
-        if wind_speed > 0.0:
-            u_rw = u - wind_speed * math.cos(wind_dir - psi)
-            v_rw = v - wind_speed * math.sin(wind_dir - psi)
-            q = p["air_ratio"] * (u_rw**2 + v_rw**2)
-            gamma_w = math.atan2(-v_rw, -u_rw)
-            XW = math.cos(gamma_w) * p["Ax"] * q
-            YW = math.sin(gamma_w) * p["Ay"] * q
-            NW = 0.5 * math.sin(gamma_w) * p["Ay"] * p["L_oa"] * q
+        u_rw = u - wind_speed * m_.cos(wind_dir - psi)
+        v_rw = v - wind_speed * m_.sin(wind_dir - psi)
+        q = m_.where(wind_speed > 0.0, p["air_ratio"] * (u_rw**2 + v_rw**2), 0.0)
+        gamma_w = m_.atan2(-v_rw, -u_rw)
+        XW = m_.cos(gamma_w) * p["Ax"] * q
+        YW = m_.sin(gamma_w) * p["Ay"] * q
+        NW = 0.5 * m_.sin(gamma_w) * p["Ay"] * p["L_oa"] * q
         return XH + XR + XP + XC + XW, YH + YR + YC + YW, NH + NR + NC + NW
 
-    def rhs(self, _t, s, delta_c, wind_speed=0.0, wind_dir=0.0):
-        """``s_dot`` as a list (the ``solve_ivp`` right-hand side); ``delta_c`` is clipped to the limit."""
-        p, M = self.p, self._minv
-        X, Y, N = self.forces(s, wind_speed, wind_dir)
-        u, v, r, psi, delta = float(s[0]), float(s[1]), float(s[2]), float(s[5]), float(s[6])
+    def rhs(self, _t, s, delta_c, wind_speed=0.0, wind_dir=0.0, xp=None):
+        """``s_dot`` as a list (the ``solve_ivp`` right-hand side); ``delta_c`` is clipped to the limit.
+
+        ``xp=VECTOR``: ``s`` is ``(7, N)`` (or seven arrays) and the commands and wind broadcast over N.
+        """
+        p, M, m_ = self.p, self._minv, SCALAR if xp is None else xp
+        s = [float(a) for a in s] if xp is None else list(s)
+        X, Y, N = self.forces(s, wind_speed, wind_dir, xp)
+        u, v, r, psi, delta = s[0], s[1], s[2], s[5], s[6]
         lim, rate = p["max_rudder"], p["rudder_rate"]
-        dc = min(max(float(delta_c), -lim), lim)
+        dc = m_.clip(delta_c, -lim, lim)
         return [M[0][0] * X, M[1][1] * Y + M[1][2] * N, M[2][1] * Y + M[2][2] * N,
-                u * math.cos(psi) - v * math.sin(psi), u * math.sin(psi) + v * math.cos(psi), r,
-                min(max((dc - delta) / p["T_rudder"], -rate), rate)]
+                u * m_.cos(psi) - v * m_.sin(psi), u * m_.sin(psi) + v * m_.cos(psi), r,
+                m_.clip((dc - delta) / p["T_rudder"], -rate, rate)]
+
+    def derivatives_batch(self, s, delta_c, wind_speed=0.0, wind_dir=0.0) -> np.ndarray:
+        """``s_dot`` (float64, ``(7, N)``) of ``N`` ships at once, ``s`` of shape ``(7, N)``."""
+        return np.stack(np.broadcast_arrays(*self.rhs(0.0, np.asarray(s, np.float64), np.asarray(delta_c, np.float64),
+                                                      wind_speed, wind_dir, VECTOR)))
 
     def derivatives(self, s, delta_c, wind_speed=0.0, wind_dir=0.0) -> np.ndarray:
         """``s_dot`` (float64, shape (7,))."""
