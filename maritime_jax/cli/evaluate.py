@@ -13,13 +13,17 @@ from maritime_jax.cli.errors import CLIError
 from maritime_jax.cli.flags import resolve_vessel
 from maritime_jax.control.controllers import ilos_controller, pd_controller, rl_controller
 from maritime_jax.tasks.paths import PATH_NAMES, get_path, load_waypoints
-from maritime_jax.tasks.tracking import case_track, check_wind, format_table, make_cases, results_to_records, run_cases
+from maritime_jax.tasks.tracking import (
+    case_track, check_current, check_wind, format_table, make_cases, results_to_records, run_cases,
+)
 
 
 def _plot_name(record: dict, used: set) -> str:
     base = re.sub(r"[^A-Za-z0-9._-]+", "_", record["path"]) or "case"
     if record["wind_speed"] > 0:
         base += f"_Vw{record['wind_speed']:g}_bw{record['wind_dir']:+.3f}"
+    if record.get("current_speed", 0.0) > 0:
+        base += f"_Vc{record['current_speed']:g}_bc{record['current_dir']:+.3f}"
     name, k = base, 2
     while name in used:
         name, k = f"{base}-{k}", k + 1
@@ -27,8 +31,32 @@ def _plot_name(record: dict, used: set) -> str:
     return name + ".png"
 
 
+def _current_note(rec: dict) -> str:
+    if rec["current_speed"] <= 0:
+        return ""
+    return f", current {rec['current_speed']:g} U towards {rec['current_dir']:+.2f} rad"
+
+
+def _pairs(speeds, dirs, what: str, check) -> list[tuple[float, float]]:
+    """``--{what}-speed`` / ``--{what}-dir`` pairs, validated (default: none, ``[(0, 0)]``)."""
+    if speeds is None and dirs is None:
+        return [(0.0, 0.0)]
+    speeds, dirs = speeds or [], dirs or []
+    if len(speeds) != len(dirs):
+        raise CLIError(f"--{what}-speed and --{what}-dir must pair up: got {len(speeds)} speed(s) "
+                       f"and {len(dirs)} direction(s)")
+    try:
+        return [check(*w) for w in zip(speeds, dirs)]
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
 def cli_evaluate(args) -> int:
     """Handler of ``maritime-jax evaluate``."""
+    if args.disturbance_grid is not None:
+        from maritime_jax.cli.disturbance_grid import cli_evaluate_grid
+
+        return cli_evaluate_grid(args)
     # Paths.
     names: list[str] = []
     for name in args.path:
@@ -48,33 +76,37 @@ def cli_evaluate(args) -> int:
         except ValueError as e:
             raise CLIError(str(e)) from None
 
-    # Vessel: --vessel, else the policy run's, else KCS.
-    run_config = None
-    if args.policy is not None:
+    # Vessel, winds x currents.
+    vessel = eval_vessel(args)
+    winds = _pairs(args.wind_speed, args.wind_dir, "wind", lambda s, d: check_wind(s, d, max_wind=vessel.wind_max))
+    currents = _pairs(args.current_speed, args.current_dir, "current", check_current)
+    conditions = [(w, c) for w in winds for c in currents]
+
+    controller, params, label = make_controller(args, vessel)
+    try:
+        os.makedirs(args.out, exist_ok=True)
+    except OSError as e:
+        raise CLIError(f"cannot create --out {args.out}: {e.strerror or e}") from None
+
+    cases = make_cases(paths, [w for w, _ in conditions], currents=[c for _, c in conditions])
+    return _run_and_write(args, cases, controller, params, label, vessel)
+
+
+def eval_vessel(args):
+    """The ship of ``evaluate``: ``--vessel``, else the ``--policy`` run's vessel, else KCS."""
+    spec = args.vessel
+    if spec is None and args.policy is not None:
         from maritime_jax.training.runs import load_config
 
         try:
-            run_config = load_config(args.policy)
+            spec = load_config(args.policy).vessel
         except (OSError, ValueError, KeyError) as e:
             raise CLIError(f"--policy {args.policy}: {e}") from None
-    vessel = resolve_vessel(args.vessel or (run_config.vessel if run_config else "kcs"))
+    return resolve_vessel(spec or "kcs")
 
-    # Winds.
-    speeds, dirs = args.wind_speed, args.wind_dir
-    if speeds is None and dirs is None:
-        winds = [(0.0, 0.0)]
-    else:
-        speeds, dirs = speeds or [], dirs or []
-        if len(speeds) != len(dirs):
-            raise CLIError(f"--wind-speed and --wind-dir must pair up: got {len(speeds)} speed(s) "
-                           f"and {len(dirs)} direction(s)")
-        winds = list(zip(speeds, dirs))
-    try:
-        winds = [check_wind(*w, max_wind=vessel.wind_max) for w in winds]
-    except ValueError as e:
-        raise CLIError(str(e)) from None
 
-    # Controller.
+def make_controller(args, vessel):
+    """``(controller, params, label)`` of ``--policy`` (a trained actor) or ``--controller`` for ``vessel``."""
     if args.policy is not None:
         from maritime_jax.training.runs import load_policy
 
@@ -82,21 +114,23 @@ def cli_evaluate(args) -> int:
             actor_apply, actor_params = load_policy(args.policy)
         except (OSError, ValueError, KeyError) as e:
             raise CLIError(f"--policy {args.policy}: {e}") from None
-        controller, params = rl_controller(actor_apply, vessel.max_rudder), actor_params
-        label = f"policy {args.policy}"
-    else:
-        kind = args.controller or "pd"
-        controller, params = (ilos_controller if kind == "ilos" else pd_controller)(vessel.max_rudder)
-        label = "ILOS-PD" if kind == "ilos" else "LOS-PD"
+        return rl_controller(actor_apply, vessel.max_rudder), actor_params, f"policy {args.policy}"
+    return classical_controller(args, vessel)
 
-    try:
-        os.makedirs(args.out, exist_ok=True)
-    except OSError as e:
-        raise CLIError(f"cannot create --out {args.out}: {e.strerror or e}") from None
 
-    cases = make_cases(paths, winds)
+def classical_controller(args, vessel):
+    """``(controller, params, label)`` of ``--controller`` (default pd) for ``vessel``."""
+    kind = args.controller or "pd"
+    controller, params = (ilos_controller if kind == "ilos" else pd_controller)(vessel.max_rudder)
+    return controller, params, ("ILOS-PD" if kind == "ilos" else "LOS-PD")
+
+
+def _run_and_write(args, cases, controller, params, label, vessel) -> int:
     t0 = time.perf_counter()
-    results = jax.block_until_ready(run_cases(controller, params, cases, vessel))
+    try:
+        results = jax.block_until_ready(run_cases(controller, params, cases, vessel))
+    except ValueError as e:  # a case outside the vessel's envelope
+        raise CLIError(str(e)) from None
     elapsed = time.perf_counter() - t0
     records = results_to_records(cases, results)
 
@@ -110,7 +144,7 @@ def cli_evaluate(args) -> int:
             plots.save_track_plot(
                 os.path.join(args.out, fname), tr["waypoints"], tr["position"], tr["psi"],
                 d_rmse=rec["d_rmse"], wind_speed=rec["wind_speed"], wind_dir=rec["wind_dir"],
-                title=f"{rec['path']} ({label}, {vessel.name})", beam=vessel.B / vessel.L,
+                title=f"{rec['path']} ({label}, {vessel.name})" + _current_note(rec), beam=vessel.B / vessel.L,
             )
             rec["plot"] = fname
     for rec in records:

@@ -11,6 +11,7 @@ from maritime_jax.sim.integrator import (
     DEFAULT_SUBSTEPS, DT, MAX_SUBSTEPS, STABLE_H_RHO, STATE_DIM, STATE_NAMES, check_envelope, derivatives,
     derivatives_soa, initial_state, rudder_rate, rudder_response, step, step_soa,
 )
+from maritime_jax.sim.current import MAX_CURRENT
 from maritime_jax.sim.vessel import Derived, Vessel, derive, envelope, field_info
 from maritime_jax.sim.vessel_io import BUILTIN, get_vessel, load_vessel, save_vessel
 from maritime_jax.sim.vessels.kcs import KCS
@@ -19,6 +20,7 @@ from maritime_jax.sim.vessels.kvlcc2 import KVLCC2
 __all__ = [
     "DEFAULT_SUBSTEPS", "DT", "MAX_SUBSTEPS", "STABLE_H_RHO", "STATE_DIM", "STATE_NAMES", "check_envelope",
     "derivatives", "derivatives_soa", "initial_state", "rudder_rate", "rudder_response", "step", "step_soa",
+    "MAX_CURRENT",
     "Derived", "Vessel", "derive", "envelope", "field_info", "BUILTIN", "get_vessel", "load_vessel", "save_vessel",
     "KCS", "KVLCC2",
 ]

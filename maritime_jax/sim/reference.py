@@ -10,6 +10,11 @@ formulas, the wake change always evaluated, and a 3x3 mass matrix inverted in fl
 The rudder is an ordinary ODE state, ``delta_dot = clip((delta_c - delta)/T_R, -rate, rate)``, and the
 seven states are integrated together by scipy ``solve_ivp`` (DOP853, rtol 1e-10, atol 1e-12 by
 default), restarted at every step with ``delta_c`` held. Units are the model's non-dimensional ones.
+
+A uniform current (``current_speed`` V_c, ``current_dir`` beta_c, towards; ``docs/current.md``):
+``u, v`` are relative to the water, the wind acts on the ground velocity
+``(u + V_c cos(beta_c - psi), v + V_c sin(beta_c - psi))`` and the position rate adds
+``V_c (cos, sin) beta_c``; hull, propeller, rudder and Coriolis terms are unchanged.
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ class Reference:
         self.mass = mass
         self._minv = [[float(x) for x in row] for row in np.linalg.inv(mass)]
 
-    def forces(self, s, wind_speed=0.0, wind_dir=0.0, xp=None):
+    def forces(self, s, wind_speed=0.0, wind_dir=0.0, xp=None, current_speed=0.0, current_dir=0.0):
         """Body forces ``(X, Y, N)`` at state ``s = [u, v, r, x, y, psi, delta]`` (non-dimensional).
 
         Scalars by default (Python ``math``); ``xp=VECTOR`` takes the components as NumPy arrays (one
@@ -95,8 +100,8 @@ class Reference:
         YC = -(m + c * p["mx"]) * u * r
         NC = -m * xG * u * r
         # Wind, only when there is wind.
-        u_rw = u - wind_speed * m_.cos(wind_dir - psi)
-        v_rw = v - wind_speed * m_.sin(wind_dir - psi)
+        u_rw = u + current_speed * m_.cos(current_dir - psi) - wind_speed * m_.cos(wind_dir - psi)
+        v_rw = v + current_speed * m_.sin(current_dir - psi) - wind_speed * m_.sin(wind_dir - psi)
         q = m_.where(wind_speed > 0.0, p["air_ratio"] * (u_rw**2 + v_rw**2), 0.0)
         gamma_w = m_.atan2(-v_rw, -u_rw)
         XW = m_.cos(gamma_w) * p["Ax"] * q
@@ -104,19 +109,20 @@ class Reference:
         NW = 0.5 * m_.sin(gamma_w) * p["Ay"] * p["L_oa"] * q
         return XH + XR + XP + XC + XW, YH + YR + YC + YW, NH + NR + NC + NW
 
-    def rhs(self, _t, s, delta_c, wind_speed=0.0, wind_dir=0.0, xp=None):
+    def rhs(self, _t, s, delta_c, wind_speed=0.0, wind_dir=0.0, xp=None, current_speed=0.0, current_dir=0.0):
         """``s_dot`` as a list (the ``solve_ivp`` right-hand side); ``delta_c`` is clipped to the limit.
 
         ``xp=VECTOR``: ``s`` is ``(7, N)`` (or seven arrays) and the commands and wind broadcast over N.
         """
         p, M, m_ = self.p, self._minv, SCALAR if xp is None else xp
         s = [float(a) for a in s] if xp is None else list(s)
-        X, Y, N = self.forces(s, wind_speed, wind_dir, xp)
+        X, Y, N = self.forces(s, wind_speed, wind_dir, xp, current_speed, current_dir)
         u, v, r, psi, delta = s[0], s[1], s[2], s[5], s[6]
         lim, rate = p["max_rudder"], p["rudder_rate"]
         dc = m_.clip(delta_c, -lim, lim)
         return [M[0][0] * X, M[1][1] * Y + M[1][2] * N, M[2][1] * Y + M[2][2] * N,
-                u * m_.cos(psi) - v * m_.sin(psi), u * m_.sin(psi) + v * m_.cos(psi), r,
+                u * m_.cos(psi) - v * m_.sin(psi) + current_speed * m_.cos(current_dir),
+                u * m_.sin(psi) + v * m_.cos(psi) + current_speed * m_.sin(current_dir), r,
                 m_.clip((dc - delta) / p["T_rudder"], -rate, rate)]
 
     def derivatives_batch(self, s, delta_c, wind_speed=0.0, wind_dir=0.0) -> np.ndarray:
@@ -124,14 +130,15 @@ class Reference:
         return np.stack(np.broadcast_arrays(*self.rhs(0.0, np.asarray(s, np.float64), np.asarray(delta_c, np.float64),
                                                       wind_speed, wind_dir, VECTOR)))
 
-    def derivatives(self, s, delta_c, wind_speed=0.0, wind_dir=0.0) -> np.ndarray:
+    def derivatives(self, s, delta_c, wind_speed=0.0, wind_dir=0.0, current_speed=0.0, current_dir=0.0) -> np.ndarray:
         """``s_dot`` (float64, shape (7,))."""
-        return np.array(self.rhs(0.0, s, delta_c, wind_speed, wind_dir))
+        return np.array(self.rhs(0.0, s, delta_c, wind_speed, wind_dir, None, current_speed, current_dir))
 
-    def step(self, s, delta_c, wind_speed=0.0, wind_dir=0.0, dt=0.3, rtol=RTOL, atol=ATOL) -> np.ndarray:
+    def step(self, s, delta_c, wind_speed=0.0, wind_dir=0.0, dt=0.3, rtol=RTOL, atol=ATOL, current_speed=0.0,
+             current_dir=0.0) -> np.ndarray:
         """State (float64, (7,)) after ``dt`` with ``delta_c`` held: one fresh DOP853 solve."""
         sol = solve_ivp(self.rhs, (0.0, dt), np.asarray(s, dtype=np.float64), method="DOP853", rtol=rtol, atol=atol,
-                        args=(delta_c, wind_speed, wind_dir))
+                        args=(delta_c, wind_speed, wind_dir, None, current_speed, current_dir))
         if not sol.success:
             raise RuntimeError(sol.message)
         return sol.y[:, -1]

@@ -46,8 +46,9 @@ from maritime_jax.agents import buffer
 from maritime_jax.agents import learner as learner_mod
 from maritime_jax.agents.transitions import ROW_WIDTH, pack
 from maritime_jax.tasks import env
+from maritime_jax.tasks.disturbances import DisturbanceRanges
 from maritime_jax.control import guidance
-from maritime_jax.training.config import HyperParams, TrainConfig
+from maritime_jax.training.config import HyperParams, TrainConfig, has_current, randomises_disturbances
 from maritime_jax.sim import get_vessel
 
 BLOCK_STEPS = 10
@@ -99,8 +100,17 @@ def env_params(config: TrainConfig, hp: HyperParams, vessel=None) -> env.EnvPara
     """The task of ``config``; ``vessel`` defaults to ``get_vessel(config.vessel)`` (a built-in name or a
     vessel file), closed over so that its numbers are constants of the compiled program."""
     vessel = get_vessel(config.vessel) if vessel is None else vessel
+    current = has_current(config)  # static: without a current (or ranges) the calm program is unchanged
     return env.EnvParams(wind_speed=hp.wind_speed, wind_dir=hp.wind_dir, vessel=vessel, max_steps=config.max_steps,
-                         substeps=config.substeps)
+                         substeps=config.substeps, current_speed=hp.current_speed if current else 0.0,
+                         current_dir=hp.current_dir if current else 0.0,
+                         ranges=disturbance_ranges(hp, current) if randomises_disturbances(config) else None)
+
+
+def disturbance_ranges(hp: HyperParams, current: bool = True) -> DisturbanceRanges:
+    """Each episode's wind and current ranges (a fixed value is the range ``[v, v]``; no current: ``None``)."""
+    return DisturbanceRanges(hp.wind_speed_range, hp.wind_dir_range, *((hp.current_speed_range, hp.current_dir_range)
+                                                                         if current else (None, None)))
 
 
 def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, *, member_axis: bool = False):
@@ -170,7 +180,7 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
         obs2, env_state, reward, term, trunc, info = jax.vmap(env.step, in_axes=(None, 0, 0, None))(
             None, s.env_state, action, params)
         done = term | trunc
-        obs_reset, state_reset = jax.vmap(env.reset_to)(draws["goal"])
+        obs_reset, state_reset = jax.vmap(env.reset_to)(draws["goal"], draws["disturbance"])
         env_state = jax.tree_util.tree_map(
             lambda a, b: jnp.where(done.reshape(done.shape + (1,) * (a.ndim - 1)), a, b), state_reset, env_state)
         active = s.episode < E  # warm-up (< 0) and training episodes are stored; idle ids are not
@@ -211,15 +221,18 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
                           credit=ts.credit + n_steps, pending_extra=ts.pending_extra + extra, log=log)
 
     def draw_block(key, params: env.EnvParams):
-        """Random numbers for BLOCK_STEPS vector steps: noise, random actions, reset destinations.
+        """Random numbers for BLOCK_STEPS vector steps: noise, random actions, reset destinations and
+        disturbances.
 
-        Two bulk draws per block instead of several small ones per step: fewer, larger kernels.
+        Two bulk draws per block instead of several small ones per step: fewer, larger kernels (the
+        disturbances fold their key off ``key``: the other draws are those of a run without them).
         """
         k_n, k_u = jax.random.split(key)
         u = jax.random.uniform(k_u, (BLOCK_STEPS, n, 3))
         return {"noise": jax.random.normal(k_n, (BLOCK_STEPS, n, 1)),
                 "rand": 2.0 * u[..., 0:1] - 1.0,
-                "goal": env.goal_from_uniform(u[..., 1], u[..., 2], params)}
+                "goal": env.goal_from_uniform(u[..., 1], u[..., 2], params),
+                "disturbance": env.draw_disturbances(key, params, (BLOCK_STEPS, n))}
 
     def gradient_update(ts: TrainState, hp: HyperParams) -> TrainState:
         key, k_s = jax.random.split(ts.key)
