@@ -27,9 +27,10 @@ def steps_for(ships: int, budget: float) -> int:
 
 
 def worker(args) -> None:
-    from maritime_jax.bench.sim import bench_sim, configure_host
+    from maritime_jax import host
+    from maritime_jax.bench.sim import bench_sim
 
-    configure_host()  # XLA_FLAGS already fixes the device count; this adds the vector width
+    host.configure(cpu_devices=True, tune_cpu=True)  # XLA_FLAGS already fixes the device count; this adds the rest
     from maritime_jax.sim import get_vessel
 
     vessel = get_vessel(args.vessel)
@@ -100,6 +101,7 @@ def main(argv=None) -> int:
 
     os.makedirs(args.out, exist_ok=True)
     t0 = time.time()
+    from maritime_jax import files
     from maritime_jax.bench.sim import bench_scipy  # the parent only runs scipy
     from maritime_jax.sim import DEFAULT_SUBSTEPS, get_vessel
 
@@ -108,10 +110,12 @@ def main(argv=None) -> int:
     runs = {}
     for d in args.devices_list:
         runs[str(d)] = run_devices(d, args)
+    first = runs[str(args.devices_list[0])][0]
     result = {
-        "machine": {"cores": os.cpu_count(), "substeps": args.substeps or DEFAULT_SUBSTEPS, "vessel": args.vessel,
-                    "platform": runs[str(args.devices_list[0])][0]["platform"], "python": sys.version.split()[0],
-                    "jax_version": runs[str(args.devices_list[0])][0]["jax_version"]},
+        "machine": {"cores": first["host"]["cpu_count"], "substeps": args.substeps or DEFAULT_SUBSTEPS, "vessel": args.vessel,
+                    "platform": first["platform"], "python": first["host"]["python"],
+                    "jax_version": first["host"]["jax"]},
+        "host": first["host"],
         "scipy": scipy,
         "runs": runs,
         "speedup_vs_scipy": {d: {str(r["ships"]): r["ship_steps_per_s"] / scipy["ship_steps_per_s"] for r in rows}
@@ -119,8 +123,7 @@ def main(argv=None) -> int:
         "wall_s": time.time() - t0,
     }
     tag = "" if args.vessel == "kcs" else "_" + "".join(c if c.isalnum() else "_" for c in args.vessel)
-    with open(os.path.join(args.out, f"sim{tag}.json"), "w") as f:
-        json.dump(result, f, indent=1)
+    files.write_json(os.path.join(args.out, f"sim{tag}.json"), result)
     plot(result, os.path.join(args.out, f"sim_scaling{tag}.png"))
     print(f"wrote {args.out}/sim{tag}.json and {args.out}/sim_scaling{tag}.png in {result['wall_s']:.0f} s")
     return 0

@@ -10,19 +10,17 @@ one vmapped call over its seeds, all cached.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import datetime
-import json
 import math
 import os
-import platform
-import shutil
 import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
+
+from maritime_jax import files
+from maritime_jax.training import records
 
 # ============================================================================= the paper's numbers
 
@@ -192,40 +190,6 @@ def md_table(header: list[str], rows: list[list[Any]]) -> str:
     return "\n".join(lines)
 
 
-def to_jsonable(obj):
-    """Recursively convert numpy scalars/arrays (and non-finite floats -> None) for ``json.dump``."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    return obj
-
-
-def write_json(path: str, obj) -> str:
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(to_jsonable(obj), f, indent=2)
-        f.write("\n")
-    os.replace(tmp, path)
-    return path
-
-
-def load_average() -> list[float] | None:
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        return None
-
-
 def source_revision() -> dict:
     """The git commit of the source tree and whether it had uncommitted changes (read-only git calls)."""
     import subprocess
@@ -243,68 +207,21 @@ def source_revision() -> dict:
 
 
 def machine_info() -> dict:
-    import jax
+    """:func:`maritime_jax.host.machine_info` and the source revision, for results.json."""
+    from maritime_jax import host
 
-    return {
-        **source_revision(),
-        "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-        "host_machine": platform.machine(),
-        "platform": platform.platform(),
-        "processor": platform.processor() or None,
-        "python": sys.version.split()[0],
-        "jax": jax.__version__,
-        "devices": [str(d) for d in jax.devices()],
-        "cpu_count": os.cpu_count(),
-        "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "load_average_1_5_15": load_average(),
-    }
+    return {**source_revision(), **host.machine_info()}
 
 
 def say(msg: str) -> None:
     print(msg, flush=True)
 
 
-@contextlib.contextmanager
-def compile_cache(enabled: bool = True):
-    """A process-local JAX persistent compilation cache in a temporary directory (removed afterwards).
-
-    Identical programs then compile once: the no-expert ablation's training program is the expert
-    run's (``pd_episodes`` is a traced hyperparameter), so its compilation is a cache hit. Restores
-    the previous cache settings on exit.
-    """
-    if not enabled:
-        yield None
-        return
-    import tempfile
-
-    import jax
-
-    try:
-        from jax._src import compilation_cache as _cc  # reset: the cache is checked once per process
-    except ImportError:  # pragma: no cover - private module moved: the cache just stays as it was
-        _cc = None
-    names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs")
-    old = {n: getattr(jax.config, n) for n in names}
-    d = tempfile.mkdtemp(prefix="maritime-jax-compile-cache-")
-    try:
-        jax.config.update("jax_compilation_cache_dir", d)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        if _cc is not None and hasattr(_cc, "reset_cache"):
-            _cc.reset_cache()
-        yield d
-    finally:
-        for n, v in old.items():
-            jax.config.update(n, v)
-        if _cc is not None and hasattr(_cc, "reset_cache"):
-            _cc.reset_cache()
-        shutil.rmtree(d, ignore_errors=True)
-
-
 # ============================================================================= output directory
 
 
-class OutDirError(ValueError):
-    """``--out`` cannot be used (not empty without --overwrite, or not a directory)."""
+OutDirError = records.RecordError
+"""``--out`` cannot be used (not empty without --overwrite, or not a directory)."""
 
 
 def _preset_names() -> tuple[str, ...]:
@@ -322,25 +239,9 @@ preset with its trainings, one per experiment, results.json and report.md (``tra
 def check_out_dir(out: str, overwrite: bool, keep: tuple[str, ...] = ()) -> None:
     """Refuse a non-empty ``out`` unless ``overwrite`` (then clear our own entries, except ``keep``).
 
-    Raises :class:`OutDirError` before touching anything.
+    Raises :class:`OutDirError` before touching anything (:func:`maritime_jax.training.records.prepare_dir`).
     """
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise OutDirError(f"--out {out} exists and is not a directory")
-    entries = os.listdir(out) if os.path.isdir(out) else []
-    if entries and not overwrite:
-        raise OutDirError(f"--out {out} is not empty; pass --overwrite to replace its results")
-    keep_abs = {os.path.realpath(k) for k in keep if k}
-    for name in OWN_ENTRIES if entries else ():
-        p = os.path.join(out, name)
-        if not os.path.exists(p):
-            continue
-        if any(os.path.realpath(p) == k or k.startswith(os.path.realpath(p) + os.sep) for k in keep_abs):
-            continue  # a --run given inside --out: keep it
-        if os.path.isdir(p) and not os.path.islink(p):
-            shutil.rmtree(p)
-        else:
-            os.remove(p)
-    os.makedirs(out, exist_ok=True)
+    records.prepare_dir(out, OWN_ENTRIES, overwrite=overwrite, keep=keep, hint="pass --overwrite to replace its results")
 
 
 # ============================================================================= trained populations
@@ -443,10 +344,13 @@ class Context:
     changes for every training (a test hook: tiny runs); ``ablation_episodes``: stop the one-seed
     ablation after about this many episodes (whole chunks; its config keeps the full count).
     ``rl_jitter_copies``: size of the rounding-sensitivity check (one seed only; 0: off).
-    ``compile_cache``: see :func:`compile_cache`. ``calm_paths`` / ``wind_cases`` /
-    ``random_goal_episodes``: evaluation set (defaults: all). ``vessel``: the ship of every training
-    and evaluation (a built-in name or a vessel .json file; the paper's KCS by default; reused runs
-    must have trained it).
+    ``calm_paths`` / ``wind_cases`` / ``random_goal_episodes``: evaluation set (defaults: all).
+    Identical programs compile once through the persistent compile cache the CLI and the module
+    mains turn on (:func:`maritime_jax.host.setup_compile_cache`): the no-expert ablation's training
+    program is the expert run's (``pd_episodes`` is a traced hyperparameter), so its compilation is
+    a cache hit.
+    ``vessel``: the ship of every training and evaluation (a built-in name or a vessel .json file; the
+    paper's KCS by default; reused runs must have trained it).
     """
 
     out_dir: str
@@ -461,7 +365,6 @@ class Context:
     wind_cases: tuple | None = None
     random_goal_episodes: int = 200
     rl_jitter_copies: int = 8
-    compile_cache: bool = True
     devices: Any = None
     vessel: str = "kcs"
     timings: dict = field(default_factory=dict)
@@ -525,9 +428,8 @@ class Context:
         return self._pops[key]
 
     def _train_one(self, preset: str, which: str) -> Population:
-        from maritime_jax.training.runs import (
-            METRICS_FILE, SUMMARY_FILE, RunDirError, load_run, read_metrics, run_training,
-        )
+        from maritime_jax.training.runs import (METRICS_FILE, SUMMARY_FILE, RunDirError, load_run, read_metrics,
+                                                run_training)
 
         given = self.runs.get((preset, which))
         d = given or self.path(preset, f"train_{which}")
@@ -535,8 +437,10 @@ class Context:
             cfg, ts = load_run(given)  # validates (RunDirError) before anything else runs
             if self.ship(cfg.vessel) != self.ship():
                 raise RunDirError(f"{given} trained vessel {cfg.vessel!r}, not {self.vessel!r}")
-            with open(os.path.join(given, SUMMARY_FILE)) as f:
-                summary = json.load(f)
+            try:
+                summary = files.read_json(os.path.join(given, SUMMARY_FILE), "run summary")
+            except ValueError as e:
+                raise RunDirError(str(e)) from None
             say(f"[{preset}/{which}] reusing the trained run {given}")
         else:
             cfg = self.config(preset, which)
@@ -561,7 +465,8 @@ class Context:
 
     def _train_sweep(self, preset: str) -> dict:
         """Both trainings of ``preset`` over ``seeds`` seeds: one sweep, one compiled call (pd_episodes is traced)."""
-        from maritime_jax.training.sweep import member_cols, run_sweep, select_devices
+        from maritime_jax.host import select_devices
+        from maritime_jax.training.sweep import member_cols, run_sweep
 
         cfg = self.config(preset, "expert")
         grid = {"pd_episodes": (cfg.pd_episodes, 0)} if cfg.pd_episodes else {}
@@ -927,10 +832,9 @@ def assign_runs(ctx: Context, which: str, dirs) -> None:
     flag = "--expert-run" if which == "expert" else "--ablation-run"
     for d in dirs or ():
         try:
-            with open(os.path.join(d, "config.json"), encoding="utf-8") as f:
-                saved = json.load(f)
+            saved = files.read_json(os.path.join(d, "config.json"), "run config")
             cfg = config_mod.from_dict(saved)
-        except (OSError, ValueError, TypeError, AttributeError) as e:
+        except ValueError as e:
             raise OutDirError(f"{flag} {d}: not a training run with a valid config.json ({e})") from None
         want = lambda p: ctx.config(p, which).replace(chunk_episodes=cfg.chunk_episodes)  # noqa: E731
         preset = saved.get("preset") if isinstance(saved, dict) else None
@@ -968,6 +872,7 @@ def standalone_main(name: str, run: Callable, report: Callable, doc: str, argv=N
     p.add_argument("--overwrite", action="store_true", help="replace earlier results in a non-empty DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
+    from maritime_jax import host
     from maritime_jax.training.runs import RunDirError
 
     ablation_runs = getattr(args, "ablation_run", [])
@@ -983,15 +888,14 @@ def standalone_main(name: str, run: Callable, report: Callable, doc: str, argv=N
         check_out_dir(args.out, args.overwrite, keep=tuple(args.run) + tuple(ablation_runs))
         say(f"== {name} ==")
         t0 = time.perf_counter()
-        with compile_cache(ctx.compile_cache):
-            result = run(ctx)
+        host.setup_compile_cache()
+        result = run(ctx)
         result["wall_s"] = round(time.perf_counter() - t0, 2)
     except (OutDirError, RunDirError) as e:
         print(f"{p.prog}: error: {e}", file=sys.stderr)
         return 2
-    write_json(ctx.path(f"{name}.json"), {"meta": machine_info(), "timings": ctx.timings, name: result})
-    with open(ctx.path(f"{name}.md"), "w", encoding="utf-8") as f:
-        f.write(report(result) + "\n")
+    files.write_json(ctx.path(f"{name}.json"), {"meta": machine_info(), "timings": ctx.timings, name: result})
+    files.write_atomic(ctx.path(f"{name}.md"), report(result) + "\n")
     say(report(result))
     say(f"wrote {ctx.path(name + '.json')} and {ctx.path(name + '.md')}")
     return 0

@@ -351,7 +351,7 @@ def test_cli_reproduce_builds_the_context(tmp_path, monkeypatch, argv, seeds, pr
 
     from maritime_jax.cli import reproduce as cli_reproduce
 
-    jax.devices()  # backend up: limit_threads / setup_cpu_devices leave this test process alone
+    jax.devices()  # backend up: host.configure leaves this test process alone
     seen = {}
 
     def fake_run_all(ctx, command):

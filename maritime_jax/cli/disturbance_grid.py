@@ -6,6 +6,7 @@ import json
 import os
 import time
 
+from maritime_jax import files
 from maritime_jax.cli.errors import CLIError
 
 GRID_FILE = "grid.json"
@@ -55,8 +56,7 @@ def cli_evaluate_grid(args) -> int:
 
         save_grid_heatmap(os.path.join(args.out, HEATMAP_FILE), grid, cells, metrics)
         out["heatmap"] = HEATMAP_FILE
-    with open(os.path.join(args.out, GRID_FILE), "w", encoding="utf-8") as fh:
-        json.dump(out, fh, indent=2)
+    files.write_atomic(os.path.join(args.out, GRID_FILE), json.dumps(out, indent=2))
     print(f"{', '.join(metrics)}: {len(conds)} case(s) in {elapsed:.2f} s (incl. compile)")
     print(dg.format_table(conds, metrics))
     for label, s in summary.items():

@@ -9,6 +9,7 @@ import time
 
 import jax
 
+from maritime_jax import files
 from maritime_jax.cli.errors import CLIError
 from maritime_jax.cli.flags import resolve_vessel
 from maritime_jax.control.controllers import ilos_controller, pd_controller, rl_controller
@@ -84,11 +85,13 @@ def cli_evaluate(args) -> int:
 
     controller, params, label = make_controller(args, vessel)
     try:
+        cases = make_cases(paths, [w for w, _ in conditions], currents=[c for _, c in conditions])
+    except ValueError as e:  # e.g. a path beyond the evaluation's step budget
+        raise CLIError(str(e)) from None
+    try:
         os.makedirs(args.out, exist_ok=True)
     except OSError as e:
         raise CLIError(f"cannot create --out {args.out}: {e.strerror or e}") from None
-
-    cases = make_cases(paths, [w for w, _ in conditions], currents=[c for _, c in conditions])
     return _run_and_write(args, cases, controller, params, label, vessel)
 
 
@@ -150,8 +153,7 @@ def _run_and_write(args, cases, controller, params, label, vessel) -> int:
     for rec in records:
         rec["controller"] = label
         rec["vessel"] = vessel.name
-    with open(os.path.join(args.out, "metrics.json"), "w", encoding="utf-8") as fh:
-        json.dump(records, fh, indent=2)
+    files.write_atomic(os.path.join(args.out, "metrics.json"), json.dumps(records, indent=2))
     print(f"{label} on {vessel.name}: {len(records)} case(s) in {elapsed:.2f} s (incl. compile)")
     print(format_table(records))
     print(f"wrote {os.path.join(args.out, 'metrics.json')}")

@@ -118,11 +118,8 @@ class ResolvedConfig:
     explicit: dict
 
 
-def resolve_config(args) -> ResolvedConfig:
-    """The config of ``--preset`` < ``--config FILE`` < explicit ``--field`` flags (CLIError naming a bad one).
-
-    The recorded preset is ``--preset`` if given, else the file's ``"preset"``, else the default.
-    """
+def _explicit(args) -> dict:
+    """The config fields given as ``--field`` flags, parsed (CLIError naming a bad one)."""
     from maritime_jax.training import config as C
 
     explicit = {}
@@ -138,18 +135,43 @@ def resolve_config(args) -> ResolvedConfig:
 
         if is_vessel_file(explicit["vessel"]):
             explicit["vessel"] = os.path.abspath(explicit["vessel"])
-    from_file, file_preset = {}, None
-    if getattr(args, "config", None):
-        try:
-            from_file, file_preset = C.load_config_file(args.config)
-        except ValueError as e:
-            raise CLIError(str(e)) from None
+    return explicit
+
+
+def _from_file(args) -> tuple[dict, str | None]:
+    """``(field values, preset name or None)`` of ``--config FILE`` (empty without one)."""
+    from maritime_jax.training import config as C
+
+    if not getattr(args, "config", None):
+        return {}, None
+    try:
+        return C.load_config_file(args.config)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def resolve_config(args) -> ResolvedConfig:
+    """The config of ``--preset`` < ``--config FILE`` < explicit ``--field`` flags (CLIError naming a bad one).
+
+    The recorded preset is ``--preset`` if given, else the file's ``"preset"``, else the default.
+    """
+    from maritime_jax.training import config as C
+
+    explicit = _explicit(args)
+    from_file, file_preset = _from_file(args)
     preset = getattr(args, "preset", None) or file_preset or C.DEFAULT_PRESET
     try:
         config = C.preset_config(preset, **{**from_file, **explicit})
     except ValueError as e:
         raise CLIError(str(e)) from None
     return ResolvedConfig(config=config, preset=preset, from_file=from_file, explicit=explicit)
+
+
+def resume_changes(args) -> tuple[dict, str | None]:
+    """What ``--resume`` compares with the saved config: ``(field values of --config FILE and the
+    --field flags, the --preset name or None)``; nothing is filled in from a preset's defaults."""
+    from_file, _ = _from_file(args)
+    return {**from_file, **_explicit(args)}, getattr(args, "preset", None)
 
 
 def config_from_args(args):
@@ -162,21 +184,11 @@ def add_threads(p, default_help):
                    help=f"CPU cores this process may use ({default_help})")
 
 
-def limit_threads(n: int | None) -> None:
-    """Restrict this process to ``n`` CPU cores; a no-op once JAX's backend (its thread pools) exists.
-
-    Importing jax is fine (the parser does, through the config module): the pools start with the
-    first backend use, which is what this checks.
-    """
-    if n is None or not hasattr(os, "sched_setaffinity"):
-        return
-    from jax._src import xla_bridge
-
-    if xla_bridge.backends_are_initialized():
-        return
-    cores = sorted(os.sched_getaffinity(0))
-    if n < len(cores):
-        os.sched_setaffinity(0, set(cores[:n]))
+def add_compile_cache_flag(p):
+    p.add_argument("--no-compile-cache", action="store_true",
+                   help="do not use the persistent XLA compilation cache (default: on, in "
+                        "$XDG_CACHE_HOME/maritime-jax/xla; MARITIME_JAX_COMPILE_CACHE=0 turns it off, "
+                        "MARITIME_JAX_COMPILE_CACHE=DIR moves it)")
 
 
 VESSEL_HELP = "a built-in vessel (see 'maritime-jax vessels') or a vessel .json file"

@@ -253,8 +253,22 @@ RANGE_FIELDS = {n + "_range": n for n in disturbances.NAMES}
 """Range field -> the fixed field it replaces."""
 
 
+_INT32_MAX = 2**31 - 1
+_FLOAT32_MAX = 3.4028234663852886e38
+
+
 def validate(c: TrainConfig) -> None:
     """Raise ``ValueError`` naming the first invalid field."""
+    try:
+        _check_ranges(c)
+    except (TypeError, OverflowError):  # a value of the wrong type or size, named by the type checks below
+        pass
+    for name in FIELDS:
+        _check_type(name, getattr(c, name))
+
+
+def _check_ranges(c: TrainConfig) -> None:
+    """The value rules of every field (assuming the right types)."""
     def need(ok, msg):
         if not ok:
             raise ValueError(msg)
@@ -388,17 +402,19 @@ META_KEYS = ("preset",)
 
 
 def from_dict(d: dict[str, Any]) -> TrainConfig:
-    """A config from a (JSON) dict (a run's ``config.json``); unknown keys raise ``ValueError``.
+    """A config from a (JSON) dict (a run's ``config.json``); ``ValueError`` for anything but an object
+    of known fields with values of the fields' types.
 
     Fields missing from ``d`` keep the :class:`TrainConfig` defaults; :data:`META_KEYS` are ignored.
     """
+    if not isinstance(d, dict):
+        raise ValueError(f"a config must be a JSON object of fields, got {type(d).__name__}")
     d = {k: v for k, v in d.items() if k not in META_KEYS}
-    unknown = sorted(set(d) - set(FIELDS))
+    unknown = sorted(map(str, set(d) - set(FIELDS)))
     if unknown:
-        raise ValueError(f"unknown config field(s) {', '.join(unknown)}; valid fields: {', '.join(FIELDS)}")
-    d = {k: tuple(v) if (isinstance(FIELDS[k].default, tuple) or k in RANGE_FIELDS) and v is not None else v
-         for k, v in d.items()}
-    return TrainConfig(**d)
+        shown = ", ".join(u if len(u) <= 40 else u[:37] + "..." for u in unknown[:5])
+        raise ValueError(f"unknown config field(s) {shown}; valid fields: {', '.join(FIELDS)}")
+    return TrainConfig(**{k: _check_type(k, v) for k, v in d.items()})
 
 
 def load_config_file(path: str) -> tuple[dict[str, Any], str | None]:
@@ -407,13 +423,9 @@ def load_config_file(path: str) -> tuple[dict[str, Any], str | None]:
     Accepts a run's ``config.json`` (fields, optionally ``"preset"``), a sweep's ``config.json`` (its
     ``"base"`` config) or any subset of the fields. Values are type-checked and the result validated.
     """
-    try:
-        with open(path, encoding="utf-8") as f:
-            d = json.load(f)
-    except OSError as e:
-        raise ValueError(f"--config {path}: cannot read it ({e.strerror or e})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"--config {path}: not valid JSON ({e})") from None
+    from maritime_jax import files
+
+    d = files.read_json(path, "--config")
     if isinstance(d, dict) and isinstance(d.get("base"), dict):  # a sweep's config.json
         d = {**d["base"], **({"preset": d["preset"]} if "preset" in d else {})}
     if not isinstance(d, dict):
@@ -435,23 +447,33 @@ def load_config_file(path: str) -> tuple[dict[str, Any], str | None]:
 
 
 def _check_type(name: str, v):
-    """A JSON value for field ``name`` in the field's type (``ValueError`` if it has the wrong type)."""
+    """A (JSON) value for field ``name`` in the field's type: ints within int32, floats finite within
+    float32 (what the compiled program takes), tuples from lists; ``ValueError`` naming the field otherwise."""
+    def is_int(x):
+        return isinstance(x, int) and not isinstance(x, bool) and -_INT32_MAX <= x <= _INT32_MAX
+
+    def is_float(x):
+        return (isinstance(x, float) or is_int(x)) and abs(x) <= _FLOAT32_MAX  # False for NaN
+
     d = FIELDS[name].default
-    if isinstance(d, bool):
-        ok = isinstance(v, bool)
+    if name in RANGE_FIELDS:
+        ok = v is None or (isinstance(v, (list, tuple)) and len(v) == 2 and all(is_float(x) for x in v))
+        kind, v = "null or a [lo, hi] pair of finite numbers", tuple(map(float, v)) if ok and v is not None else v
+    elif isinstance(d, bool):
+        ok, kind = isinstance(v, bool), "bool"
     elif isinstance(d, int):
-        ok = isinstance(v, int) and not isinstance(v, bool)
+        ok, kind = is_int(v), "int (32-bit)"
     elif isinstance(d, float):
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        ok, kind = is_float(v), "float (finite, 32-bit)"
         v = float(v) if ok else v
     elif isinstance(d, tuple):
-        ok = isinstance(v, (list, tuple)) and all(isinstance(h, int) and not isinstance(h, bool) for h in v)
+        ok, kind = isinstance(v, (list, tuple)) and all(is_int(h) for h in v), "list of ints"
         v = tuple(v) if ok else v
     else:
-        ok = isinstance(v, str)
+        ok, kind = isinstance(v, str), "str"
     if not ok:
-        kind = "list of ints" if isinstance(d, tuple) else type(d).__name__
-        raise ValueError(f"{name} expects {kind}, got {v!r}")
+        text = repr(v)
+        raise ValueError(f"{name} expects {kind}, got {text if len(text) <= 60 else text[:57] + '...'}")
     return v
 
 
