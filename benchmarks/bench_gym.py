@@ -8,8 +8,9 @@ action in [-1, 1], 160-step limit, NEXT_STEP autoreset, numpy actions in and num
 - ``jax_vector_env``: :class:`maritime_jax.adapters.gymnasium.ShipVectorEnv`, one jitted vmapped
   call per step (float32, 2 RK4 sub-steps, exact rudder lag), JAX's default CPU setup.
 - ``numpy_vector_env``: what a user would write in numpy: the same model in float64 vectorised over
-  ships with numpy arrays (the right-hand side of ``maritime_jax.bench.sim._scipy_rhs``, with
-  ``np.where``/``np.clip`` for its branches), 2 RK4 sub-steps per step, the rudder as a 7th state.
+  ships with numpy arrays (the float64 reference model ``maritime_jax.sim.reference`` in its
+  vectorised form, ``np.where``/``np.clip`` for its branches), 2 RK4 sub-steps per step, the rudder
+  as a 7th state.
 - ``scipy_per_ship_env``: one ship per ``gymnasium.Env`` stepped by scipy ``solve_ivp`` (RK45,
   rtol 1e-6, atol 1e-9, the ``bench sim`` baseline's settings) in a ``gymnasium.vector.SyncVectorEnv``,
   the way most Python simulators are vectorised.
@@ -25,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import platform
 import time
@@ -35,8 +35,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from maritime_jax.adapters import gymnasium as G
-from maritime_jax.bench.sim import _scipy_rhs
-from maritime_jax.sim import DEFAULT_SUBSTEPS, DT, KCS, MAX_RUDDER, derive
+from maritime_jax.sim import DEFAULT_SUBSTEPS, DT, KCS
+from maritime_jax.sim.reference import Reference
 from maritime_jax.tasks.env import EnvParams
 
 P = EnvParams()
@@ -44,34 +44,9 @@ SHIPS = (1, 16, 256, 4096)
 
 
 def numpy_rhs(vessel=KCS):
-    """``f(s (7, N), delta_c (N,)) -> s_dot (7, N)`` in float64: ``_scipy_rhs`` vectorised over ships."""
-    p = vessel
-    k = {name: float(val) for name, val in derive(vessel)._asdict().items()}
-    xp_scale, gain, rate, m, mxG = k["xp_scale"], k["rudder_gain"], k["rudder_rate"], k["m"], k["mxG"]
-    M22, M23, M33 = k["Minv22"], k["Minv23"], k["Minv33"]
-
-    def f(s, delta_c):
-        u, v, r, _x, _y, psi, delta = s
-        beta = np.arctan2(-v, u)
-        XH = p.X0 * u * u + p.Xbb * beta**2 + p.Xbr_my * beta * r + p.Xrr * r * r + p.Xbbbb * beta**4
-        YH = (p.Yb * beta + p.Yr_mx * r + p.Ybbb * beta**3 + p.Ybbr * beta**2 * r + p.Ybrr * beta * r * r
-              + p.Yrrr * r**3)
-        NH = (p.Nb * beta + p.Nr * r + p.Nbbb * beta**3 + p.Nbbr * beta**2 * r + p.Nbrr * beta * r * r
-              + p.Nrrr * r**3)
-        J = k["kp_J"] * u
-        KT = p.kt0 + p.kt1 * J + p.kt2 * J * J
-        uR = p.eps * p.one_minus_wP * u * np.sqrt(
-            p.eta * (1.0 + p.kappa * (np.sqrt(1.0 + 8.0 * KT / (math.pi * J * J)) - 1.0)) ** 2 + 1.0 - p.eta)
-        vR = np.where(beta - p.xP * r > 0, p.gammaR_pos, p.gammaR_neg) * (v + p.lR * r)
-        FN = gain * (uR * uR + vR * vR) * np.sin(delta - np.arctan2(-vR, uR))
-        X = XH + xp_scale * KT - p.one_minus_tR * FN * np.sin(delta) + m * v * r + mxG * r * r
-        Y = YH - (1.0 + p.aH) * FN * np.cos(delta) - m * u * r
-        N = NH - (p.xR + p.aH * p.xH) * FN * np.cos(delta) - mxG * u * r
-        dd = np.clip((delta_c - delta) / p.T_rudder, -rate, rate)
-        return np.stack([X * k["inv_m11"], M22 * Y + M23 * N, M23 * Y + M33 * N, u * np.cos(psi) - v * np.sin(psi),
-                         u * np.sin(psi) + v * np.cos(psi), r, dd])
-
-    return f
+    """``f(s (7, N), delta_c (N,)) -> s_dot (7, N)`` in float64: the reference model vectorised over ships."""
+    ref = Reference(vessel)
+    return lambda s, delta_c: ref.derivatives_batch(s, delta_c)
 
 
 def observe(ship, goal):
@@ -121,7 +96,7 @@ class NumpyShipVectorEnv:
         return observe(self.ship, self.goal), {}
 
     def step(self, actions):
-        delta_c = np.clip(np.asarray(actions, np.float64).reshape(self.n), -1, 1) * MAX_RUDDER
+        delta_c = np.clip(np.asarray(actions, np.float64).reshape(self.n), -1, 1) * KCS.max_rudder
         h, s = DT / self.substeps, self.ship
         for _ in range(self.substeps):
             k1 = self.f(s, delta_c)
@@ -144,7 +119,7 @@ class ScipyShipEnv(gym.Env):
 
     def __init__(self):
         self.observation_space, self.action_space = G.observation_space(), G.action_space()
-        self.f = _scipy_rhs()
+        self.f = Reference(KCS).rhs
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -154,7 +129,7 @@ class ScipyShipEnv(gym.Env):
         return observe(self.ship[:, None], self.goal)[0], {}
 
     def step(self, action):
-        dc = float(np.clip(np.asarray(action).reshape(()), -1, 1)) * MAX_RUDDER
+        dc = float(np.clip(np.asarray(action).reshape(()), -1, 1)) * KCS.max_rudder
         sol = solve_ivp(self.f, (0.0, DT), self.ship, method="RK45", rtol=1e-6, atol=1e-9, args=(dc, 0.0, 0.0))
         self.ship, self.t = sol.y[:, -1], self.t + 1
         obs, reward, term, trunc, reached = outcome(self.ship[:, None], self.goal, np.array([self.t]))

@@ -349,6 +349,8 @@ class Context:
     mains turn on (:func:`maritime_jax.host.setup_compile_cache`): the no-expert ablation's training
     program is the expert run's (``pd_episodes`` is a traced hyperparameter), so its compilation is
     a cache hit.
+    ``vessel``: the ship of every training and evaluation (a built-in name or a vessel .json file; the
+    paper's KCS by default; reused runs must have trained it).
     """
 
     out_dir: str
@@ -364,6 +366,7 @@ class Context:
     random_goal_episodes: int = 200
     rl_jitter_copies: int = 8
     devices: Any = None
+    vessel: str = "kcs"
     timings: dict = field(default_factory=dict)
     _pops: dict = field(default_factory=dict, repr=False)
     _evals: dict = field(default_factory=dict, repr=False)
@@ -400,7 +403,7 @@ class Context:
         """
         from maritime_jax.training.config import preset_config
 
-        cfg = preset_config(preset, **self.overrides)
+        cfg = preset_config(preset, **{"vessel": self.vessel, **self.overrides})
         if which == "expert":
             return cfg
         if which == "ablation":
@@ -432,6 +435,8 @@ class Context:
         d = given or self.path(preset, f"train_{which}")
         if given:
             cfg, ts = load_run(given)  # validates (RunDirError) before anything else runs
+            if self.ship(cfg.vessel) != self.ship():
+                raise RunDirError(f"{given} trained vessel {cfg.vessel!r}, not {self.vessel!r}")
             try:
                 summary = files.read_json(os.path.join(given, SUMMARY_FILE), "run summary")
             except ValueError as e:
@@ -499,6 +504,12 @@ class Context:
         return {**pop.record, "preset": preset, "which": which, "seeds": [c.seed for c in pop.configs],
                 "stats": {k: stat([ph[k] for ph in phases]) for k in keys}}
 
+    def ship(self, spec: str | None = None):
+        """The :class:`~maritime_jax.sim.Vessel` of ``spec`` (default: this context's vessel)."""
+        from maritime_jax.sim import get_vessel
+
+        return get_vessel(self.vessel if spec is None else spec)
+
     # ----------------------------------------------------------------------- waypoint evaluation
 
     def case_list(self) -> list[tuple[str, tuple[float, float]]]:
@@ -526,10 +537,11 @@ class Context:
             from maritime_jax.tasks import tracking as ev
 
             pairs, _, singles = self._cases()
-            fn, prm = tuple(controllers.pd_controller())
+            vessel = self.ship()
+            fn, prm = tuple(controllers.pd_controller(vessel.max_rudder))
             say(f"[evaluate] {len(pairs)} waypoint cases, one at a time: LOS-PD")
             t0 = time.perf_counter()
-            per = [jax.block_until_ready(ev.run_cases(fn, prm, c)) for c in singles]
+            per = [jax.block_until_ready(ev.run_cases(fn, prm, c, vessel)) for c in singles]
             self.timings["evaluate_waypoints_pd_s"] = round(time.perf_counter() - t0, 2)
             self._evals["pd"] = [(r, ev.results_to_records(c, r)[0]) for c, r in zip(singles, per)]
         return self._evals["pd"]
@@ -557,14 +569,15 @@ class Context:
 
         pop = self.population(preset, "expert")
         pairs, allc, singles = self._cases()
-        rl_fn = controllers.rl_controller(pop.actor_apply)
+        vessel = self.ship()
+        rl_fn = controllers.rl_controller(pop.actor_apply, vessel.max_rudder)
         t0 = time.perf_counter()
         if pop.k == 1:  # results[c]: Results of case c with a leading member axis
             say(f"[evaluate] {len(pairs)} waypoint cases, one at a time: RL policy of preset {preset}")
-            results = [jax.block_until_ready(ev.run_cases(rl_fn, pop.member(0), c)) for c in singles]
+            results = [jax.block_until_ready(ev.run_cases(rl_fn, pop.member(0), c, vessel)) for c in singles]
         else:
             say(f"[evaluate] {len(pairs)} waypoint cases x {pop.k} seeds in one vmapped call: RL of preset {preset}")
-            res = jax.device_get(jax.block_until_ready(ev.run_policies(rl_fn, pop.params, allc)))
+            res = jax.device_get(jax.block_until_ready(ev.run_policies(rl_fn, pop.params, allc, vessel)))
             results = [jax.tree_util.tree_map(lambda a, c=c: np.asarray(a)[:, c], res) for c in range(len(pairs))]
         records = [[ev.results_to_records(single, jax.tree_util.tree_map(lambda a, m=m: a[m:m + 1], r))[0]
                     for m in range(pop.k)] for single, r in zip(singles, results)]
@@ -584,7 +597,7 @@ class Context:
             f"parameters perturbed by a relative {JITTER_REL:g}")
         t0 = time.perf_counter()
         res = jax.block_until_ready(ev.run_policies(rl_fn, jitter_params(params, self.rl_jitter_copies, JITTER_REL),
-                                                    allc))
+                                                    allc, self.ship()))
         self.timings[f"evaluate_rl_jitter_{preset}_s"] = round(time.perf_counter() - t0, 2)
         d, missed = np.asarray(res.d_rmse, float), np.asarray(res.waypoints_missed)
         out = []
@@ -599,8 +612,9 @@ class Context:
         return out
 
     def lookup(self, path: str, wind: tuple[float, float] = (0.0, 0.0)) -> dict:
-        """One case: ``{"pd", "pd_track", "waypoints", "rl": {preset: {"records", "member", "track",
-        "rl_jitter", "seeds"}}}``; ``member`` is the median-d_RMSE member, whose ``track`` is plotted."""
+        """One case: ``{"pd", "pd_track", "waypoints", "beam", "rl": {preset: {"records", "member", "track",
+        "rl_jitter", "seeds"}}}``; ``member`` is the median-d_RMSE member, whose ``track`` is plotted;
+        ``beam`` is the vessel's B/L (hull outlines)."""
         import jax
 
         from maritime_jax.tasks import tracking as ev
@@ -609,7 +623,8 @@ class Context:
         c = next(i for i, k in enumerate(pairs) if k[0] == path and np.allclose(k[1], wind))
         pd_res, pd_rec = self.pd_evaluation()[c]
         pd_tr = ev.case_track(singles[c], pd_res, 0)
-        out = {"pd": pd_rec, "pd_track": pd_tr, "waypoints": pd_tr["waypoints"], "rl": {}}
+        vessel = self.ship()
+        out = {"pd": pd_rec, "pd_track": pd_tr, "waypoints": pd_tr["waypoints"], "beam": vessel.B / vessel.L, "rl": {}}
         for p in self.presets:
             e = self.rl_evaluation(p)
             recs = e["records"][c]
@@ -690,9 +705,9 @@ def rl_pd_panel(case: dict, title: str, wind_speed: float = 0.0, wind_dir: float
         tracks.append(TrackLine(rl["track"]["position"], rl["track"]["psi"],
                                 label=f"RL, preset {p}" + ("" if k == 1 else f" (median of {k} seeds)"),
                                 d_rmse=rl["records"][rl["member"]]["d_rmse"], color=preset_color(p, i),
-                                linestyle="-" if i == 0 else "--"))
+                                linestyle="-" if i == 0 else "--", beam=case["beam"]))
     tracks.append(TrackLine(case["pd_track"]["position"], case["pd_track"]["psi"], label="LOS-PD",
-                            d_rmse=case["pd"]["d_rmse"], color="tab:green", linestyle="-."))
+                            d_rmse=case["pd"]["d_rmse"], color="tab:green", linestyle="-.", beam=case["beam"]))
     return Panel(case["waypoints"], tracks, title=title, wind_speed=wind_speed, wind_dir=wind_dir)
 
 

@@ -68,19 +68,20 @@ def block_stats(metrics: dict, cells: dict, pd: dict | None = None) -> dict:
 def run(sweeps: dict[str, str], out: str) -> dict:
     """Evaluate every sweep (label -> directory) and PD on the default grid; write results and heat maps."""
     from maritime_jax.control.controllers import pd_controller, rl_controller
+    from maritime_jax.sim import KCS  # the study's ship (its sweeps trained the KCS)
     from maritime_jax.tasks import disturbance_grid as dg
     from maritime_jax.viz.disturbance_map import save_grid_heatmap
 
     os.makedirs(out, exist_ok=True)
     grid = dg.default_grid()
     conds, cells = dg.conditions(grid)
-    fn, p = pd_controller()
-    pd = dg.run(fn, p, conds)
+    fn, p = pd_controller(KCS.max_rudder)
+    pd = dg.run(fn, p, conds, KCS)
     result = {"grid": "default", "cases": len(conds), "pd": block_stats(pd, cells), "agents": {},
               "table3_cases": [list(conds[i]) for i in cells["cases"]]}
     for label, d in sweeps.items():
         apply, params, rows = load_sweep(d)
-        m = dg.run(rl_controller(apply), params, conds, batched=True)
+        m = dg.run(rl_controller(apply, KCS.max_rudder), params, conds, KCS, batched=True)
         entry = block_stats(m, cells, pd)
         entry["sweep"] = d
         entry["train_success_last_500"] = _ms([r["success_rate_last_500"] for r in rows])

@@ -56,7 +56,7 @@ def _compiled(policy, max_steps: int):
 
 
 @functools.lru_cache(maxsize=8)
-def _rl_or_pd_policy(actor_apply):
+def _rl_or_pd_policy(actor_apply, max_rudder: float):
     def policy(params, obs):
         import jax.numpy as jnp
 
@@ -64,14 +64,16 @@ def _rl_or_pd_policy(actor_apply):
 
         actor_params, los_params, use_rl = params
         a_rl = jnp.reshape(actor_apply(actor_params, obs), ())
-        a_pd = guidance.rudder_to_action(guidance.los_pd(obs, los_params))
+        a_pd = guidance.rudder_to_action(guidance.los_pd(obs, los_params, max_rudder), max_rudder)
         return jnp.where(use_rl, a_rl, a_pd)
 
     return policy
 
 
-def evaluate(actor_apply, actor_params, n: int, seed: int, max_steps: int, substeps: int) -> dict[str, Any]:
-    """RL actors and LOS-PD on the same ``n`` random destinations: ``{"rl": [outcome per member], "pd": outcome}``.
+def evaluate(actor_apply, actor_params, n: int, seed: int, max_steps: int, substeps: int,
+             vessel) -> dict[str, Any]:
+    """RL actors and LOS-PD steering ``vessel`` to the same ``n`` random destinations:
+    ``{"rl": [outcome per member], "pd": outcome}``.
 
     ``actor_params``: flat parameters with a leading member axis (K). All K members and LOS-PD run in one
     vmapped call (K + 1 parameter sets).
@@ -83,14 +85,15 @@ def evaluate(actor_apply, actor_params, n: int, seed: int, max_steps: int, subst
     from maritime_jax.control import controllers
 
     keys = jax.random.split(jax.random.PRNGKey(seed), n)
-    p = env.EnvParams(max_steps=max_steps, substeps=substeps)
+    p = env.EnvParams(vessel=vessel, max_steps=max_steps, substeps=substeps)
     actor_params = jnp.asarray(actor_params)
     k = int(actor_params.shape[0])
-    pd_params = controllers.pd_controller().params
+    pd_params = controllers.pd_controller(vessel.max_rudder).params
     batch = (jnp.concatenate([actor_params, actor_params[:1]]),
              jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a), (k + 1,) + jnp.shape(a)), pd_params),
              jnp.arange(k + 1) < k)
-    out = jax.device_get(jax.block_until_ready(_compiled(_rl_or_pd_policy(actor_apply), max_steps)(batch, keys, p)))
+    policy = _rl_or_pd_policy(actor_apply, float(vessel.max_rudder))
+    out = jax.device_get(jax.block_until_ready(_compiled(policy, max_steps)(batch, keys, p)))
     per = [{key: np.asarray(v)[i] for key, v in out.items()} for i in range(k + 1)]
     return {"rl": per[:k], "pd": per[k]}
 
@@ -162,7 +165,7 @@ def run(ctx: common.Context) -> dict:
     for p in ctx.presets:
         pop = ctx.population(p, "expert")
         cfg = pop.configs[0]
-        both = evaluate(pop.actor_apply, pop.params, n, seed, cfg.max_steps, cfg.substeps)
+        both = evaluate(pop.actor_apply, pop.params, n, seed, cfg.max_steps, cfg.substeps, ctx.ship(cfg.vessel))
         per = [stats(o) for o in both["rl"]]
         m = common.median_member([s["success_rate"] for s in per])
         outs[f"RL, preset {p}" + ("" if pop.k == 1 else f" (median of {pop.k} seeds)")] = both["rl"][m]

@@ -11,13 +11,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import oracle
 from maritime_jax import sim
 from maritime_jax.control import guidance
+from maritime_jax.sim.reference import Reference
 
-# (name, JAX vessel, float64 reference of the same hull). The current model is hull-agnostic; each
-# built-in vessel with a float64 reference belongs here.
-VESSELS = [("kcs", sim.KCS, oracle.derivatives)]
+# (name, JAX vessel, float64 reference of the same hull). The current model is hull-agnostic; every
+# built-in vessel belongs here.
+VESSELS = [(v.name, v, Reference(v)) for v in (sim.KCS, sim.KVLCC2)]
 
 
 def random_inputs(n, seed=7):
@@ -26,7 +26,7 @@ def random_inputs(n, seed=7):
     s = np.stack([
         rng.uniform(0.3, 1.4, n), rng.uniform(-0.3, 0.3, n), rng.uniform(-0.8, 0.8, n),
         rng.uniform(-5, 5, n), rng.uniform(-5, 5, n), rng.uniform(-7, 7, n),
-        rng.uniform(-sim.MAX_RUDDER, sim.MAX_RUDDER, n),
+        rng.uniform(-sim.KCS.max_rudder, sim.KCS.max_rudder, n),
     ], axis=-1).astype(np.float32)
     f = lambda a: np.asarray(a, np.float32)  # noqa: E731
     ws = f(rng.uniform(0.0, 6.0, n))
@@ -56,14 +56,15 @@ def test_traced_zero_current_is_the_calm_model_bit_for_bit():
 def test_derivatives_match_float64_reference(name, vessel, base):
     s, dc, ws, wd, cs, cd = random_inputs(64)
     got = np.asarray(sim.derivatives(s, dc, ws, wd, vessel, current_speed=cs, current_dir=cd), np.float64)
-    ref = np.stack([oracle.derivatives_current(s[i], dc[i], ws[i], wd[i], cs[i], cd[i], base) for i in range(len(s))])
+    ref = np.stack([base.derivatives(s[i], dc[i], ws[i], wd[i], cs[i], cd[i]) for i in range(len(s))])
     np.testing.assert_allclose(got, ref, rtol=2e-5, atol=2e-6)
     # The current matters: without it the wind cases' accelerations and all position rates differ.
     calm = np.asarray(sim.derivatives(s, dc, ws, wd, vessel), np.float64)
     moving = cs > 0
     assert np.all(np.abs(calm[moving, 3:5] - ref[moving, 3:5]).max(axis=1) > 1e-3)
     windy = moving & (ws > 0)
-    assert np.all(np.abs(calm[windy, :3] - ref[windy, :3]).max(axis=1) > 1e-6)
+    if vessel.Ay > 0:  # KVLCC2 has no windage: the wind, and so the current's effect on it, is nil
+        assert np.all(np.abs(calm[windy, :3] - ref[windy, :3]).max(axis=1) > 1e-6)
 
 
 @pytest.mark.parametrize("name,vessel,base", VESSELS)
@@ -75,8 +76,10 @@ def test_rollout_in_wind_and_current_matches_float64_reference(name, vessel, bas
     s64 = np.asarray(s32, np.float64)
     for k in range(60):
         s32 = np.asarray(sim.step(s32, rudder(k), ws, wd, vessel, current_speed=cs, current_dir=cd))
-        s64 = oracle.step_current(s64, rudder(k), ws, wd, cs, cd, base=base)
-    np.testing.assert_allclose(s32, s64, atol=3e-4)
+        s64 = base.step(s64, rudder(k), ws, wd, current_speed=cs, current_dir=cd)
+    # KVLCC2's 2 RK4 sub-steps leave ~1e-3 L of truncation error over these 60 steps (1e-4 at 4
+    # sub-steps, with or without the current): the integrator at dt = 0.3, not the current model.
+    np.testing.assert_allclose(s32, s64, atol=3e-4 if name == "kcs" else 2e-3)
     drift = cs * 60 * sim.DT  # 4.5 L: the comparison is not dominated by the calm motion
     assert drift > 4.0
 

@@ -10,6 +10,7 @@ import pytest
 
 from maritime_jax import cli
 from maritime_jax.control.controllers import pd_controller
+from maritime_jax.sim import KCS
 from maritime_jax.tasks import disturbance_grid as dg
 from maritime_jax.tasks import tracking
 
@@ -90,11 +91,11 @@ def test_grid_run_matches_plain_evaluation(capsys, tmp_path):
     recs = res["cases"]
     assert len(recs) == 1 + 1 + 2 + 2  # Table-3-like case, calm, 2 winds, 2 currents
     # Every case equals a plain tracking run of PD in the same conditions.
-    fn, p = pd_controller()
+    fn, p = pd_controller(KCS.max_rudder)
     for r in recs:
         cases = tracking.make_cases([r["path"]], [(r["wind_speed"], r["wind_dir"])],
                                     currents=[(r["current_speed"], r["current_dir"])])
-        ref = tracking.run_cases(fn, p, cases)
+        ref = tracking.run_cases(fn, p, cases, KCS)
         assert r["LOS-PD"]["d_rmse"] == pytest.approx(float(ref.d_rmse[0]), rel=1e-6, abs=1e-7), r
         assert r["LOS-PD"]["success"] == bool(int(ref.waypoints_reached[0]) == int(cases.num_waypoints[0]) - 1)
     calm = next(r for r in recs if r["wind_speed"] == 0 and r["current_speed"] == 0)

@@ -71,7 +71,7 @@ def test_step_flies_in_the_drawn_conditions():
     for k in range(30):
         a = 0.5 * math.sin(0.2 * k)
         obs, s, *_ = jax.jit(env.step)(None, s, jnp.float32(a), params)
-        ship = np.asarray(sim.step(ship, a * sim.MAX_RUDDER, float(d.wind_speed), float(d.wind_dir),
+        ship = np.asarray(sim.step(ship, a * sim.KCS.max_rudder, float(d.wind_speed), float(d.wind_dir),
                                    current_speed=float(d.current_speed), current_dir=float(d.current_dir)))
     np.testing.assert_allclose(np.asarray(s.ship), ship, atol=1e-5)
     ref_obs = guidance.observe(jnp.asarray(ship), s.origin, s.goal, (d.current_speed, d.current_dir))
@@ -119,7 +119,8 @@ def test_expert_flies_its_episodes_in_the_drawn_conditions():
         cur = (float(d.current_speed[i]), float(d.current_dir[i]))
         for _ in range(loop.BLOCK_STEPS):
             obs = guidance.observe(jnp.asarray(ship), jnp.zeros(2), jnp.asarray(goal), cur)
-            ship = np.asarray(sim.step(ship, guidance.los_pd(obs), float(d.wind_speed[i]), float(d.wind_dir[i]),
+            dc = guidance.los_pd(obs, guidance.LOSParams(), sim.KCS.max_rudder)
+            ship = np.asarray(sim.step(ship, dc, float(d.wind_speed[i]), float(d.wind_dir[i]),
                                        current_speed=cur[0], current_dir=cur[1]))
         np.testing.assert_allclose(np.asarray(ts.ships.env_state.ship[i]), ship, atol=2e-5, err_msg=f"ship {i}")
 

@@ -50,7 +50,8 @@ _step = jax.jit(lambda s, a: env.step(None, s, a, PARAMS))
 
 
 def expert_action(obs):
-    return guidance.rudder_to_action(guidance.los_pd(obs))
+    mr = env.EnvParams().vessel.max_rudder
+    return guidance.rudder_to_action(guidance.los_pd(obs, guidance.LOSParams(), mr), mr)
 
 
 _expert_action = jax.jit(expert_action)
@@ -350,10 +351,10 @@ class JitEquivalence(chex.TestCase):
         obs = np.stack([e, chi, d, r], -1).astype(np.float32)
         y_int = rng.uniform(-3, 3, 64).astype(np.float32)
         p = guidance.LOSParams()
-        los = self.variant(guidance.los_pd)(jnp.asarray(obs), p)
-        ilos, y_next = self.variant(guidance.ilos_pd)(jnp.asarray(obs), jnp.asarray(y_int), p)
-        e, chi, d, r = (obs[:, i].astype(np.float64) for i in range(4))
         rmax = np.deg2rad(35.0)
+        los = self.variant(guidance.los_pd)(jnp.asarray(obs), p, rmax)
+        ilos, y_next = self.variant(guidance.ilos_pd)(jnp.asarray(obs), jnp.asarray(y_int), p, rmax)
+        e, chi, d, r = (obs[:, i].astype(np.float64) for i in range(4))
         # task.md: eps = chi_e + atan2(e, Δ) - atan2(e, sqrt(d² + e²)), delta_c = clip(-Kp eps - Kd r, ±35°)
         eps = chi + np.arctan2(e, 2.0) - np.arctan2(e, np.sqrt(d * d + e * e))
         np.testing.assert_allclose(los, np.clip(-4.0 * eps - 2.0 * r, -rmax, rmax), atol=2e-5)

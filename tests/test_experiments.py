@@ -7,6 +7,7 @@ import pytest
 
 from experiments import common, reproduce
 from maritime_jax import cli
+from maritime_jax.sim import KCS
 from maritime_jax.tasks.tracking import TABLE3_WIND_CASES
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -113,8 +114,9 @@ def _direct_evaluation(r, preset):
     out = []
     for p, w, x in rows:
         one = ev.make_cases([p], [w], product=False, pad_waypoints=pad.waypoints.shape[1], pad_steps=pad.t_max)
-        rl = ev.results_to_records(one, ev.run_cases(controllers.rl_controller(actor_apply), params, one))[0]
-        pd = ev.results_to_records(one, ev.run_cases(*controllers.pd_controller(), one))[0]
+        rl = ev.results_to_records(one, ev.run_cases(controllers.rl_controller(actor_apply, KCS.max_rudder), params,
+                                                     one, KCS))[0]
+        pd = ev.results_to_records(one, ev.run_cases(*controllers.pd_controller(KCS.max_rudder), one, KCS))[0]
         out.append((p, w, x, rl, pd))
     return out
 
@@ -152,7 +154,9 @@ def test_tiny_reproduce_random_goals_equal_a_python_loop(tiny):
     te = r["training"]["default"]["expert"]
     p = env.EnvParams(max_steps=te["config"]["max_steps"], substeps=te["config"]["substeps"])
     step = jax.jit(lambda s, a: env.step(None, s, a, p))
-    policies = {"pd": (rg["pd"], jax.jit(lambda o: guidance.rudder_to_action(guidance.los_pd(o)))),
+    pd_action = lambda o: guidance.rudder_to_action(  # noqa: E731
+        guidance.los_pd(o, guidance.LOSParams(), KCS.max_rudder), KCS.max_rudder)
+    policies = {"pd": (rg["pd"], jax.jit(pd_action)),
                 **{pr: (rg["presets"][pr]["per_seed"][0], None) for pr in PRESETS}}
     for who, (got, policy) in policies.items():
         if policy is None:

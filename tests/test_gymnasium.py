@@ -33,7 +33,8 @@ SHORT = task.EnvParams(min_radius=2, max_radius=6, max_steps=40, wind_speed=0.5,
 OBS_ATOL = 1e-4  # measured up to ~4e-6 (module docstring)
 N_VEC = 6
 
-_expert = jax.jit(lambda obs: guidance.rudder_to_action(guidance.los_pd(obs)))
+_MR = task.EnvParams().vessel.max_rudder
+_expert = jax.jit(lambda obs: guidance.rudder_to_action(guidance.los_pd(obs, guidance.LOSParams(), _MR), _MR))
 _ref_reset = jax.jit(lambda k: task.reset(k, SHORT))  # params as constants, as test_env.py jits the env
 _ref_step = jax.jit(lambda s, a: task.step(None, s, a, SHORT))
 

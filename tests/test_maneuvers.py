@@ -1,7 +1,7 @@
 """Standard manoeuvres (maritime_jax.tasks.maneuvers, ``maritime-jax maneuver``) against independent references.
 
-* Turning circle at dt = 0.01 (interpolated crossings) against a float64 DOP853 solve (tests/oracle.py,
-  rtol 1e-10) whose heading events give the exact 90°, 180°, 360° and 540° points; the same function
+* Turning circle at dt = 0.01 (interpolated crossings) against a float64 DOP853 solve (the reference
+  model maritime_jax.sim.reference, rtol 1e-10) whose heading events give the exact 90°, 180°, 360° and 540° points; the same function
   sampled like the spec (dt = 0.3, first sample past the heading, no interpolation) against the
   spec's reference figures (kcs_mmg.md, printed to 3 decimals).
 * Zig-zags against a float64 solve of the same discrete protocol (the rudder switches at the first
@@ -20,14 +20,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-import oracle
 from maritime_jax import cli, sim
+from maritime_jax.sim import reference
 from maritime_jax.tasks import maneuvers as M
+
+oracle = reference.Reference(sim.KCS)
 
 START = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 SPEC_TURN = {"starboard": {"advance": 3.004, "transfer": 1.538, "tactical_diameter": 3.261},
              "port": {"advance": 2.903, "transfer": 1.538, "tactical_diameter": 3.043}}
-TOL = dict(rtol=oracle.RTOL, atol=oracle.ATOL, method="DOP853")
+TOL = dict(rtol=reference.RTOL, atol=reference.ATOL, method="DOP853")
 
 
 def _rhs(delta_c):
@@ -50,7 +52,7 @@ def reference_turning(side):
     """Exact (event) advance, transfer, tactical and steady turning diameter of the float64 model."""
     sign = M.SIDES[side]
     events = [_heading_event(k * math.pi / 2, sign) for k in (1, 2, 4, 6)]
-    sol = solve_ivp(_rhs(sign * sim.MAX_RUDDER), (0.0, 40.0), np.append(START, 0.0), events=events, **TOL)
+    sol = solve_ivp(_rhs(sign * sim.KCS.max_rudder), (0.0, 40.0), np.append(START, 0.0), events=events, **TOL)
     p90, p180, p360, p540 = (sol.y_events[i][0] for i in range(4))
     return {"advance": p90[3], "transfer": sign * p90[4], "tactical_diameter": sign * p180[4],
             "steady_turning_diameter": math.hypot(*(p540[3:5] - p360[3:5])), "time_90": sol.t_events[0][0],
@@ -128,7 +130,7 @@ def test_turning_trajectory_ends_at_540_degrees(turning):
     side, res, _ = turning
     turn = M.SIDES[side] * np.asarray(res.trajectory.state[:, 5])
     assert turn[-1] >= math.radians(540.0) > turn[-2]
-    assert np.all(res.trajectory.delta_c == np.float32(M.SIDES[side] * sim.MAX_RUDDER))
+    assert np.all(res.trajectory.delta_c == np.float32(M.SIDES[side] * sim.KCS.max_rudder))
     assert np.all(res.trajectory.switches == 0)
 
 

@@ -1,6 +1,7 @@
 """``maritime-jax`` command-line launcher.
 
-Subcommands: ``evaluate``, ``train``, ``reproduce``, ``sweep``, ``bench {sim,train,sweep}``, ``maneuver``.
+Subcommands: ``evaluate``, ``train``, ``reproduce``, ``sweep``, ``bench {sim,train,sweep}``, ``maneuver``,
+``vessels``.
 Bad input prints one line ``maritime-jax: error: ...`` on stderr and exits with code 2, no traceback.
 Parsers are built here; each handler lives in its own module of this package and is imported
 lazily, so ``--help`` is instant.
@@ -13,8 +14,10 @@ import importlib
 import sys
 
 from maritime_jax.cli.errors import CLIError
-from maritime_jax.cli.flags import (Parser, add_compile_cache_flag, add_config_flags, add_threads, finite_float,
-                                   positive_int)
+from maritime_jax.cli.flags import (
+    VESSEL_HELP, Parser, add_compile_cache_flag, add_config_flags, add_threads, add_vessel, finite_float,
+    positive_int,
+)
 
 
 def _add_evaluate(sub):
@@ -43,6 +46,7 @@ def _add_evaluate(sub):
                         "ellipse-port), the classical controller beside --policy; writes grid.json and a heat map")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG per case")
+    add_vessel(p, "the --policy run's vessel, else kcs")
     p.set_defaults(handler="maritime_jax.cli.evaluate:cli_evaluate")
 
 
@@ -57,6 +61,7 @@ def _add_bench(sub):
                    help="shard ships over this many devices (default: all of jax.devices())")
     s.add_argument("--repeats", type=positive_int, default=3)
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    add_vessel(s)
     s.set_defaults(handler="maritime_jax.cli.bench:cli_bench_sim")
     _add_bench_train_sweep(bsub)
     return bsub
@@ -119,6 +124,7 @@ def _add_reproduce(sub):
     p.add_argument("--ablation-run", metavar="RUN", action="append", default=[],
                    help="reuse this existing one-seed pd_episodes=0 run, likewise")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_vessel(p, "kcs, the paper's ship")
     add_threads(p, "default: 1 with one seed (single-ship trainings are latency bound, ~2x faster on one core); "
                    "all cores with several seeds, one CPU device per core")
     p.set_defaults(handler="maritime_jax.cli.reproduce:cli_reproduce")
@@ -198,17 +204,26 @@ def _add_maneuver(sub):
                     "a turning circle (advance, transfer, tactical and steady turning diameter in L) or an "
                     "a/a zig-zag (1st and 2nd overshoot in deg, initial turning time). Prints a table with "
                     "the IMO criteria, writes DIR/maneuver.json and track/heading/rudder PNGs.")
-    p.add_argument("--vessel", default="kcs", metavar="NAME", help="built-in vessel (default kcs)")
+    p.add_argument("--vessel", default="kcs", metavar="NAME|FILE", help=f"{VESSEL_HELP} (default kcs)")
     p.add_argument("--test", required=True, choices=["turning", "zigzag"])
     p.add_argument("--rudder", type=finite_float, default=None, metavar="DEG",
-                   help="turning: rudder angle held, (0, 35] deg (default 35)")
+                   help="turning: rudder angle held, (0, max_rudder] deg (default 35)")
     p.add_argument("--angle", type=finite_float, default=None, metavar="DEG",
-                   help="zigzag: rudder and switching heading, (0, 35] deg (default 10: the 10/10 test)")
+                   help="zigzag: rudder and switching heading, (0, max_rudder] deg (default 10: the 10/10 test)")
     p.add_argument("--side", choices=["starboard", "port"], default="starboard",
                    help="side the rudder is put to first (default starboard)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     add_threads(p, "default 1: one ship is latency bound")
     p.set_defaults(handler="maritime_jax.cli.maneuver:cli_maneuver", default_threads=1)
+
+
+def _add_vessels(sub):
+    p = sub.add_parser("vessels", help="list the built-in vessels, or export one as a vessel .json file",
+                       description="List the built-in vessels. --export NAME FILE.json writes one as a JSON file with "
+                                   "the unit and source of every number; edit it and pass it as --vessel FILE.json.")
+    p.add_argument("--export", nargs=2, metavar=("NAME", "FILE"), default=None,
+                   help="write built-in vessel NAME to FILE (JSON)")
+    p.set_defaults(handler="maritime_jax.cli.vessels:cli_vessels")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -217,13 +232,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="maritime-jax", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"maritime-jax {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser,
-                                metavar="{evaluate,train,reproduce,sweep,bench,maneuver}")
+                                metavar="{evaluate,train,reproduce,sweep,bench,maneuver,vessels}")
     _add_evaluate(sub)
     _add_train(sub)
     _add_reproduce(sub)
     _add_sweep(sub)
     bench = _add_bench(sub)
     _add_maneuver(sub)
+    _add_vessels(sub)
     for p in [*(p for p in sub.choices.values() if p.get_default("handler")), *bench.choices.values()]:
         add_compile_cache_flag(p)
     return parser

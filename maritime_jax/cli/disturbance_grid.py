@@ -15,7 +15,7 @@ HEATMAP_FILE = "disturbance_grid.png"
 
 def cli_evaluate_grid(args) -> int:
     """Evaluate ``--policy`` (if given) and ``--controller`` (default pd) on every case of the grid."""
-    from maritime_jax.cli.evaluate import classical_controller, make_controller
+    from maritime_jax.cli.evaluate import classical_controller, eval_vessel, make_controller
     from maritime_jax.tasks import disturbance_grid as dg
 
     clash = [flag for flag, val in (("--path", args.path), ("--waypoints", args.waypoints), ("--psi0", args.psi0),
@@ -24,13 +24,14 @@ def cli_evaluate_grid(args) -> int:
              if val not in (None, [])]
     if clash:
         raise CLIError(f"--disturbance-grid sets the paths, winds and currents itself; drop {', '.join(clash)}")
+    vessel = eval_vessel(args)
     try:
-        grid = dg.load_grid(args.disturbance_grid)
+        grid = dg.load_grid(args.disturbance_grid, max_wind=vessel.wind_max)
     except ValueError as e:
         raise CLIError(str(e)) from None
-    controllers = [classical_controller(args)]
+    controllers = [classical_controller(args, vessel)]
     if args.policy is not None:  # labelled RL (the policy directory is recorded in grid.json)
-        controllers.insert(0, make_controller(args)[:2] + ("RL",))
+        controllers.insert(0, make_controller(args, vessel)[:2] + ("RL",))
     try:
         os.makedirs(args.out, exist_ok=True)
     except OSError as e:
@@ -38,12 +39,16 @@ def cli_evaluate_grid(args) -> int:
 
     conds, cells = dg.conditions(grid)
     t0 = time.perf_counter()
-    metrics = {label: dg.run(fn, params, conds) for fn, params, label in controllers}
+    try:
+        metrics = {label: dg.run(fn, params, conds, vessel) for fn, params, label in controllers}
+    except ValueError as e:  # a grid wind outside the vessel's envelope
+        raise CLIError(str(e)) from None
     elapsed = time.perf_counter() - t0
     blocks = {"cases": cells["cases"], **{f"{k[0]}:{k[1]}": cells[k].ravel().tolist() for k in cells if k != "cases"}}
     summary = {label: {name: dg.summary(m, idx) for name, idx in blocks.items() if len(idx)}
                for label, m in metrics.items()}
-    out = {"grid": args.disturbance_grid, "policy": args.policy, "cases": dg.records(conds, metrics),
+    out = {"grid": args.disturbance_grid, "policy": args.policy, "vessel": vessel.name,
+           "cases": dg.records(conds, metrics),
            "summary": summary,
            "cells": blocks}
     if not args.no_plots and len(cells) > 1:

@@ -11,6 +11,7 @@ import jax
 
 from maritime_jax import files
 from maritime_jax.cli.errors import CLIError
+from maritime_jax.cli.flags import resolve_vessel
 from maritime_jax.control.controllers import ilos_controller, pd_controller, rl_controller
 from maritime_jax.tasks.paths import PATH_NAMES, get_path, load_waypoints
 from maritime_jax.tasks.tracking import (
@@ -34,7 +35,7 @@ def _plot_name(record: dict, used: set) -> str:
 def _current_note(rec: dict) -> str:
     if rec["current_speed"] <= 0:
         return ""
-    return f", current {rec['current_speed']:g} U_des towards {rec['current_dir']:+.2f} rad"
+    return f", current {rec['current_speed']:g} U towards {rec['current_dir']:+.2f} rad"
 
 
 def _pairs(speeds, dirs, what: str, check) -> list[tuple[float, float]]:
@@ -76,12 +77,13 @@ def cli_evaluate(args) -> int:
         except ValueError as e:
             raise CLIError(str(e)) from None
 
-    # Winds x currents.
-    winds = _pairs(args.wind_speed, args.wind_dir, "wind", check_wind)
+    # Vessel, winds x currents.
+    vessel = eval_vessel(args)
+    winds = _pairs(args.wind_speed, args.wind_dir, "wind", lambda s, d: check_wind(s, d, max_wind=vessel.wind_max))
     currents = _pairs(args.current_speed, args.current_dir, "current", check_current)
     conditions = [(w, c) for w in winds for c in currents]
 
-    controller, params, label = make_controller(args)
+    controller, params, label = make_controller(args, vessel)
     try:
         cases = make_cases(paths, [w for w, _ in conditions], currents=[c for _, c in conditions])
     except ValueError as e:  # e.g. a path beyond the evaluation's step budget
@@ -90,11 +92,24 @@ def cli_evaluate(args) -> int:
         os.makedirs(args.out, exist_ok=True)
     except OSError as e:
         raise CLIError(f"cannot create --out {args.out}: {e.strerror or e}") from None
-    return _run_and_write(args, cases, controller, params, label)
+    return _run_and_write(args, cases, controller, params, label, vessel)
 
 
-def make_controller(args):
-    """``(controller, params, label)`` of ``--policy`` (a trained actor) or ``--controller``."""
+def eval_vessel(args):
+    """The ship of ``evaluate``: ``--vessel``, else the ``--policy`` run's vessel, else KCS."""
+    spec = args.vessel
+    if spec is None and args.policy is not None:
+        from maritime_jax.training.runs import load_config
+
+        try:
+            spec = load_config(args.policy).vessel
+        except (OSError, ValueError, KeyError) as e:
+            raise CLIError(f"--policy {args.policy}: {e}") from None
+    return resolve_vessel(spec or "kcs")
+
+
+def make_controller(args, vessel):
+    """``(controller, params, label)`` of ``--policy`` (a trained actor) or ``--controller`` for ``vessel``."""
     if args.policy is not None:
         from maritime_jax.training.runs import load_policy
 
@@ -102,20 +117,23 @@ def make_controller(args):
             actor_apply, actor_params = load_policy(args.policy)
         except (OSError, ValueError, KeyError) as e:
             raise CLIError(f"--policy {args.policy}: {e}") from None
-        return rl_controller(actor_apply), actor_params, f"policy {args.policy}"
-    return classical_controller(args)
+        return rl_controller(actor_apply, vessel.max_rudder), actor_params, f"policy {args.policy}"
+    return classical_controller(args, vessel)
 
 
-def classical_controller(args):
-    """``(controller, params, label)`` of ``--controller`` (default pd)."""
+def classical_controller(args, vessel):
+    """``(controller, params, label)`` of ``--controller`` (default pd) for ``vessel``."""
     kind = args.controller or "pd"
-    controller, params = (ilos_controller() if kind == "ilos" else pd_controller())
+    controller, params = (ilos_controller if kind == "ilos" else pd_controller)(vessel.max_rudder)
     return controller, params, ("ILOS-PD" if kind == "ilos" else "LOS-PD")
 
 
-def _run_and_write(args, cases, controller, params, label) -> int:
+def _run_and_write(args, cases, controller, params, label, vessel) -> int:
     t0 = time.perf_counter()
-    results = jax.block_until_ready(run_cases(controller, params, cases))
+    try:
+        results = jax.block_until_ready(run_cases(controller, params, cases, vessel))
+    except ValueError as e:  # a case outside the vessel's envelope
+        raise CLIError(str(e)) from None
     elapsed = time.perf_counter() - t0
     records = results_to_records(cases, results)
 
@@ -129,13 +147,14 @@ def _run_and_write(args, cases, controller, params, label) -> int:
             plots.save_track_plot(
                 os.path.join(args.out, fname), tr["waypoints"], tr["position"], tr["psi"],
                 d_rmse=rec["d_rmse"], wind_speed=rec["wind_speed"], wind_dir=rec["wind_dir"],
-                title=f"{rec['path']} ({label})" + _current_note(rec),
+                title=f"{rec['path']} ({label}, {vessel.name})" + _current_note(rec), beam=vessel.B / vessel.L,
             )
             rec["plot"] = fname
     for rec in records:
         rec["controller"] = label
+        rec["vessel"] = vessel.name
     files.write_atomic(os.path.join(args.out, "metrics.json"), json.dumps(records, indent=2))
-    print(f"{label}: {len(records)} case(s) in {elapsed:.2f} s (incl. compile)")
+    print(f"{label} on {vessel.name}: {len(records)} case(s) in {elapsed:.2f} s (incl. compile)")
     print(format_table(records))
     print(f"wrote {os.path.join(args.out, 'metrics.json')}")
     return 0

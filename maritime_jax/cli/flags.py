@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import re
 
 from maritime_jax.cli.errors import CLIError
@@ -129,6 +130,11 @@ def _explicit(args) -> dict:
                 explicit[name] = C.parse_value(name, text)
             except ValueError as e:
                 raise CLIError(str(e)) from None
+    if "vessel" in explicit:  # a file is recorded by its absolute path, so the run finds it from anywhere
+        from maritime_jax.sim.vessel_io import is_vessel_file
+
+        if is_vessel_file(explicit["vessel"]):
+            explicit["vessel"] = os.path.abspath(explicit["vessel"])
     return explicit
 
 
@@ -183,3 +189,21 @@ def add_compile_cache_flag(p):
                    help="do not use the persistent XLA compilation cache (default: on, in "
                         "$XDG_CACHE_HOME/maritime-jax/xla; MARITIME_JAX_COMPILE_CACHE=0 turns it off, "
                         "MARITIME_JAX_COMPILE_CACHE=DIR moves it)")
+
+
+VESSEL_HELP = "a built-in vessel (see 'maritime-jax vessels') or a vessel .json file"
+
+
+def add_vessel(p, default_help="kcs"):
+    """``--vessel NAME|FILE.json`` (for the commands without the training-config flags)."""
+    p.add_argument("--vessel", default=None, metavar="NAME|FILE", help=f"{VESSEL_HELP} (default {default_help})")
+
+
+def resolve_vessel(spec: str):
+    """The vessel of a ``--vessel`` value (CLIError with the valid choices or the file's problem)."""
+    from maritime_jax.sim.vessel_io import get_vessel
+
+    try:
+        return get_vessel(spec)
+    except ValueError as e:
+        raise CLIError(f"--vessel: {e}") from None

@@ -7,30 +7,21 @@ import math
 import os
 import shlex
 
-from maritime_jax import sim
 from maritime_jax.cli.errors import CLIError
+from maritime_jax.cli.flags import resolve_vessel
 
-BUILTIN_VESSELS = {"kcs": sim.KCS}
 DEFAULT_RUDDER = 35.0
 DEFAULT_ANGLE = 10.0
 
 
-def resolve_vessel(spec: str):
-    """The built-in vessel named ``spec`` (case-insensitive); CLIError naming the valid choices."""
-    vessel = BUILTIN_VESSELS.get(spec.lower())
-    if vessel is None:
-        raise CLIError(f"unknown vessel {spec!r}; valid vessels: {', '.join(BUILTIN_VESSELS)}")
-    return vessel
-
-
-def _angle(args) -> float:
+def _angle(args, vessel) -> float:
     """The one angle of the test (deg): --rudder for turning, --angle for zigzag, checked."""
     flag, other = ("--rudder", "--angle") if args.test == "turning" else ("--angle", "--rudder")
     if getattr(args, other.lstrip("-")) is not None:
         raise CLIError(f"{other} does not apply to --test {args.test} (use {flag})")
     value = getattr(args, flag.lstrip("-"))
     value = (DEFAULT_RUDDER if args.test == "turning" else DEFAULT_ANGLE) if value is None else value
-    limit = math.degrees(sim.MAX_RUDDER)
+    limit = math.degrees(vessel.max_rudder)
     if not (math.isfinite(value) and 0.0 < value <= limit + 1e-9):
         hint = "; turn to port with --side port" if value < 0 else ""
         raise CLIError(f"{flag} must be in (0, {limit:g}] degrees (the rudder limit), got {value:g}{hint}")
@@ -59,7 +50,7 @@ def cli_maneuver(args) -> int:
     from maritime_jax.tasks import maneuvers as M
 
     vessel = resolve_vessel(args.vessel)
-    angle = _angle(args)
+    angle = _angle(args, vessel)
     try:
         os.makedirs(args.out, exist_ok=True)
     except OSError as e:
@@ -90,16 +81,16 @@ def cli_maneuver(args) -> int:
     plots = save_maneuver_plots(args.out, result.trajectory, test=args.test, side=side, metrics=metrics,
                                 beam=float(vessel.B) / float(vessel.L), title=title,
                                 heading_deg=angle if args.test == "zigzag" else None)
-    record = {"vessel": args.vessel, "test": args.test, "parameters": params, **metrics,
+    record = {"vessel": vessel.name, "test": args.test, "parameters": params, **metrics,
               "units": {"length": "L", "time": "L/U0", "angle": "deg", "initial_turning_time_s": "s"},
-              "L_m": float(vessel.L), "U0_m_s": float(sim.derive(vessel).U_des), "L_over_U0_s": lv,
+              "L_m": float(vessel.L), "U0_m_s": float(vessel.U), "L_over_U0_s": lv,
               "imo_criteria": criteria, "imo_source": M.IMO_SOURCE, "plots": plots, "command": command}
     path = os.path.join(args.out, "maneuver.json")
     _write_json(path, record)
     print(title + f" (dt {M.DT_MANEUVER:g} L/U0)")
     print(M.format_table(args.test, metrics, criteria, lv))
     if lv is not None:
-        print(f"L/U0 = {lv:.2f} s (L = {float(vessel.L):g} m, U0 = {float(sim.derive(vessel).U_des):.3f} m/s)")
+        print(f"L/U0 = {lv:.2f} s at full scale (L = {float(vessel.L):g} m, U0 = {float(vessel.U):.3f} m/s here)")
     print(f"criteria: {M.IMO_SOURCE}")
     print(f"wrote {path} and {', '.join(plots.values())}")
     print(f"reproduce: {command}")

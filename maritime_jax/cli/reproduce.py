@@ -8,12 +8,15 @@ from experiments import common
 from experiments.reproduce import _headline, run_all
 from maritime_jax.cli.errors import CLIError
 from maritime_jax import host
+from maritime_jax.cli.flags import resolve_vessel
+from maritime_jax.sim.vessel_io import is_vessel_file
 
 
 def _command(args, presets, seeds) -> str:
     flags = [f"--out {args.out}", f"--seeds {seeds}"] + [f"--preset {p}" for p in presets]
     flags += [f for f, on in (("--quick", args.quick), ("--overwrite", args.overwrite), ("--quiet", args.quiet)) if on]
     flags += [f"--expert-run {d}" for d in args.expert_run] + [f"--ablation-run {d}" for d in args.ablation_run]
+    flags += [f"--vessel {args.vessel}"] if args.vessel else []
     return "maritime-jax reproduce " + " ".join(flags)
 
 
@@ -33,6 +36,9 @@ def cli_reproduce(args) -> int:
             if not os.path.isdir(d):
                 raise CLIError(f"{flag} {d} is not a directory")
     presets = tuple(dict.fromkeys(args.preset)) if args.preset else tuple(PRESETS)
+    vessel = args.vessel or "kcs"
+    resolve_vessel(vessel)  # a bad name or file fails here, before anything runs
+    vessel = os.path.abspath(vessel) if is_vessel_file(vessel) else vessel
     devices = None
     if seeds == 1:
         host.configure(threads=args.threads or 1)
@@ -41,7 +47,7 @@ def cli_reproduce(args) -> int:
         devices = host.select_devices()
 
     ctx = common.Context(out_dir=args.out, quick=args.quick, progress=not args.quiet, presets=presets, seeds=seeds,
-                         devices=devices)
+                         devices=devices, vessel=vessel)
     try:
         common.assign_runs(ctx, "expert", args.expert_run)
         common.assign_runs(ctx, "ablation", args.ablation_run)

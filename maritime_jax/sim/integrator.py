@@ -1,12 +1,12 @@
 """The 3-DOF MMG model integrated in time: exact rudder lag, stiffness-adaptive RK4 (pure JAX).
 
-Everything is non-dimensional (spec ``kcs_mmg.md``): lengths in L, speeds in U_des, time in
-L/U_des, forces in 0.5·rho·L·d·U_des², moments in 0.5·rho·L²·d·U_des².
+Everything is non-dimensional: lengths in L, speeds in the vessel's speed unit U (KCS: U_des, KVLCC2:
+U0), time in L/U, forces in 0.5·rho·L·d·U², moments in 0.5·rho·L²·d·U².
 
 State ``s = [u, v, r, x, y, psi, delta]`` (shape ``(..., 7)``): surge, sway, yaw rate (body frame),
 earth-frame position, heading, actual rudder angle (rad). Input: commanded rudder ``delta_c`` (rad),
-clipped to ±35°. Wind: speed ``V_w`` (in U_des) and the direction it blows towards (rad, from the
-earth x-axis). Current (keyword arguments ``current_speed``, ``current_dir``): speed ``V_c`` (U_des)
+clipped to the vessel's ``max_rudder``. Wind: speed ``V_w`` (in U) and the direction it blows towards (rad, from the
+earth x-axis). Current (keyword arguments ``current_speed``, ``current_dir``): speed ``V_c`` (U)
 and the direction it flows towards; with a current ``u, v`` are relative to the water and the
 position moves with the current on top (:mod:`maritime_jax.sim.current`, ``docs/current.md``). A
 concrete zero current (the default) runs the calm-water code unchanged.
@@ -25,8 +25,6 @@ thousands of ships; :func:`derivatives` and :func:`step` are the ``(..., 7)`` ar
 
 from __future__ import annotations
 
-import math
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,7 +33,7 @@ from maritime_jax.sim import current as current_mod
 from maritime_jax.sim.current import MAX_CURRENT
 from maritime_jax.sim.fastmath import sincos
 from maritime_jax.sim.mmg import accelerations, stiffness
-from maritime_jax.sim.vessel import Derived, Vessel, derive
+from maritime_jax.sim.vessel import Derived, Vessel, derive, envelope, is_constant
 from maritime_jax.sim.vessels.kcs import KCS
 
 STATE_DIM = 7
@@ -51,23 +49,20 @@ DT = 0.3
 #   2         0.0050 %        0.015°                        1.2e-4
 #   4         0.0009 %        0.0045°                       2.2e-5
 # 1 fails the zig-zag criterion, so 2 is the smallest count that meets both (with >= 30x margin).
+# KVLCC2 (tests/test_kvlcc2.py; manoeuvres of kvlcc2_mmg.md, linearly interpolated, both directions):
+#   substeps  dt = 0.01 (the spec's manoeuvre step)   dt = 0.3 (the environment step)
+#   1         0.0001 %, 0.0000°                       0.042 %, 0.073°
+#   2         0.0002 %, 0.0000°                       0.0007 %, 0.074°
+#   3         0.0002 %, 0.0000°                       0.0023 %, 0.0032°
+# 1 meets both criteria for KVLCC2 too, but its heading error at dt = 0.3 is of the size that made a
+# KCS zig-zag switch a step late (a near-threshold crossing is luck of the grid), so the default stays
+# 2 for every vessel: the same time scale in L/U (both rudders slew ~93° per L/U) and >= 6x margin.
 DEFAULT_SUBSTEPS = 2
 """RK4 sub-steps per 0.3 step at the default accuracy (more where the state is stiff, see step_soa)."""
-MAX_RUDDER = math.radians(35.0)
 MAX_SUBSTEPS = 256
 """Cap of the sub-step count per step that :func:`step_soa` takes for stiff states."""
 STABLE_H_RHO = 2.0
 """Target ``h · rho`` per RK4 sub-step (RK4 is stable to ``h·|lambda| = 2.785`` on the real axis)."""
-
-# Operating envelope accepted at the Python boundary (issue: no NaN/Inf anywhere inside it).
-ENVELOPE = {
-    "u": (0.05, 1.5),
-    "v": (-0.5, 0.5),
-    "r": (-1.5, 1.5),
-    "delta": (-MAX_RUDDER, MAX_RUDDER),
-    "wind_speed": (0.0, 10.0),
-    "current_speed": (0.0, MAX_CURRENT),
-}
 
 
 def rudder_response(delta0, delta_c, t, vessel: Vessel = KCS, k: Derived | None = None):
@@ -76,23 +71,23 @@ def rudder_response(delta0, delta_c, t, vessel: Vessel = KCS, k: Derived | None 
     ``delta_c`` is held from ``delta(0) = delta0``: the rudder slews at the rate limit until the
     remaining error is ``T_R·rate``, then decays exponentially. Elementwise; angles in rad.
     """
-    k = derive(vessel) if k is None else k
-    T = vessel.T_rudder
-    band = T * k.rudder_rate  # error below which the linear lag is not rate limited
+    del k  # kept for the call signature: the actuator needs no derived constants
+    T, rate = vessel.T_rudder, vessel.rudder_rate
+    band = T * rate  # error below which the linear lag is not rate limited
     e0 = delta_c - delta0
     s = jnp.sign(e0)
     ae0 = jnp.abs(e0)
-    t1 = jnp.maximum(ae0 - band, 0.0) / k.rudder_rate
+    t1 = jnp.maximum(ae0 - band, 0.0) / rate
     e1 = jnp.minimum(ae0, band)
-    slewing = delta0 + s * k.rudder_rate * t
+    slewing = delta0 + s * rate * t
     decaying = delta_c - s * e1 * jnp.exp(-jnp.maximum(t - t1, 0.0) / T)
     return jnp.where(t < t1, slewing, decaying)
 
 
 def rudder_rate(delta, delta_c, vessel: Vessel = KCS, k: Derived | None = None):
     """``delta_dot`` of the rate-limited actuator (the ODE form of :func:`rudder_response`)."""
-    k = derive(vessel) if k is None else k
-    return jnp.clip((delta_c - delta) / vessel.T_rudder, -k.rudder_rate, k.rudder_rate)
+    del k
+    return jnp.clip((delta_c - delta) / vessel.T_rudder, -vessel.rudder_rate, vessel.rudder_rate)
 
 
 def derivatives_soa(u, v, r, x, y, psi, delta, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = KCS,
@@ -100,7 +95,7 @@ def derivatives_soa(u, v, r, x, y, psi, delta, delta_c, wind_speed=0.0, wind_dir
     """Time derivatives of the seven state components given as separate arrays (any shape)."""
     k = derive(vessel)
     cur = current_mod.terms(current_speed, current_dir)
-    delta_c = jnp.clip(delta_c, -MAX_RUDDER, MAX_RUDDER)
+    delta_c = jnp.clip(delta_c, -vessel.max_rudder, vessel.max_rudder)
     spsi, cpsi = sincos(psi)
     sd, cd = sincos(delta)
     sw, cw = sincos(wind_dir)
@@ -138,7 +133,7 @@ def step_soa(
     every later fusion (the statically unrolled form was ~2x slower and 3-5x slower to compile).
     Dynamic trip count: forward-mode differentiable, not reverse-mode.
 
-    A current (``current_speed`` U_des, ``current_dir`` rad, towards) changes the wind's reference
+    A current (``current_speed`` U, ``current_dir`` rad, towards) changes the wind's reference
     velocity inside the stages and adds its displacement ``V_c·dt·(cos, sin) beta_c`` (a constant
     rate) to the position once at the end; a concrete zero skips both (bit-identical calm code).
     """
@@ -152,7 +147,7 @@ def step_soa(
                                  *(() if cur is None else (jnp.shape(current_speed), jnp.shape(current_dir))))
     s0 = tuple(jnp.broadcast_to(jnp.asarray(a, dtype), shape) for a in (u, v, r, x, y, psi))
     delta = jnp.broadcast_to(jnp.asarray(delta, dtype), shape)
-    delta_c = jnp.clip(delta_c, -MAX_RUDDER, MAX_RUDDER)
+    delta_c = jnp.clip(delta_c, -vessel.max_rudder, vessel.max_rudder)
     sw, cw = sincos(wind_dir)
     dt = jnp.asarray(dt, dtype)
     h_nominal = dt / substeps
@@ -212,8 +207,9 @@ def _is_concrete(*xs) -> bool:
     return not any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves(xs))
 
 
-def check_envelope(state, delta_c=0.0, wind_speed=0.0, current_speed=0.0) -> None:
-    """Raise ``ValueError`` naming the first quantity outside the operating envelope.
+def check_envelope(state, delta_c=0.0, wind_speed=0.0, vessel: Vessel = KCS, current_speed=0.0) -> None:
+    """Raise ``ValueError`` naming the first quantity outside ``vessel``'s operating envelope (and a
+    current above ``MAX_CURRENT``).
 
     Only concrete (non-traced) inputs are checked: this is the Python-boundary guard; inside jit the
     functions are total and finite over the envelope.
@@ -229,8 +225,9 @@ def check_envelope(state, delta_c=0.0, wind_speed=0.0, current_speed=0.0) -> Non
         "current_speed": np.asarray(current_speed, dtype=np.float64),
     }
     tol = 1e-6
+    env = {**envelope(vessel), "current_speed": (0.0, MAX_CURRENT)}
     for name, val in checks.items():
-        lo, hi = ENVELOPE[name]
+        lo, hi = (float(b) for b in env[name])
         if np.any(val < lo - tol) or np.any(val > hi + tol):
             bad = float(val.flat[np.argmax((val < lo - tol) | (val > hi + tol))])
             raise ValueError(f"{name} = {bad:.6g} is outside the operating envelope [{lo:.6g}, {hi:.6g}]")
@@ -248,16 +245,21 @@ def _current_arg(current_speed, current_dir):
     return None if current_mod.is_static_zero(current_speed) else (current_speed, current_dir)
 
 
-@jax.jit
-def _derivatives_jit(state, delta_c, wind_speed, wind_dir, vessel, current):
+def _derivatives_impl(state, delta_c, wind_speed, wind_dir, vessel, current):
     out = derivatives_soa(*_unpack(state), delta_c, wind_speed, wind_dir, vessel, *(current or ()))
     return jnp.stack(jnp.broadcast_arrays(*out), axis=-1)
 
 
-@jax.jit(static_argnames=("substeps",))
-def _step_jit(state, delta_c, wind_speed, wind_dir, vessel, dt, substeps, current):
+def _step_impl(state, delta_c, wind_speed, wind_dir, vessel, dt, substeps, current):
     out = step_soa(*_unpack(state), delta_c, wind_speed, wind_dir, vessel, dt, substeps, *(current or ()))
     return jnp.stack(jnp.broadcast_arrays(*out), axis=-1)
+
+
+# A vessel of Python numbers is a static argument (its constants fold, as in the training loop and
+# the benchmark); a vessel of arrays (a batch of vessels, a traced one) is an ordinary argument.
+_derivatives_jit = {True: jax.jit(_derivatives_impl, static_argnames=("vessel",)), False: jax.jit(_derivatives_impl)}
+_step_jit = {True: jax.jit(_step_impl, static_argnames=("vessel", "substeps")),
+             False: jax.jit(_step_impl, static_argnames=("substeps",))}
 
 
 def derivatives(state, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = KCS, current_speed=0.0,
@@ -266,27 +268,29 @@ def derivatives(state, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = K
 
     Jittable and vmappable; concrete inputs outside the operating envelope raise ``ValueError``.
     """
-    if _is_concrete(state, wind_speed, current_speed):
-        check_envelope(state, delta_c, wind_speed, current_speed)
-    return _derivatives_jit(jnp.asarray(state, jnp.float32) if _is_concrete(state) else state,
-                            delta_c, wind_speed, wind_dir, vessel, _current_arg(current_speed, current_dir))
+    if _is_concrete(state, wind_speed, vessel, current_speed):
+        check_envelope(state, delta_c, wind_speed, vessel, current_speed)
+    state = jnp.asarray(state, jnp.float32) if _is_concrete(state) else state
+    return _derivatives_jit[is_constant(vessel)](state, delta_c, wind_speed, wind_dir, vessel=vessel,
+                                                 current=_current_arg(current_speed, current_dir))
 
 
 def step(state, delta_c, wind_speed=0.0, wind_dir=0.0, vessel: Vessel = KCS, dt: float = DT,
          substeps: int = DEFAULT_SUBSTEPS, current_speed=0.0, current_dir=0.0):
     """The state after one environment step (``dt`` = 0.3) with ``delta_c`` held.
 
-    ``state`` has shape ``(..., 7)``; ``delta_c`` (rad), ``wind_speed`` (U_des), ``wind_dir`` (rad),
-    ``current_speed`` (U_des) and ``current_dir`` (rad, towards) broadcast against its leading axes.
+    ``state`` has shape ``(..., 7)``; ``delta_c`` (rad), ``wind_speed`` (U), ``wind_dir`` (rad),
+    ``current_speed`` (U) and ``current_dir`` (rad, towards) broadcast against its leading axes.
     Jittable and vmappable; concrete inputs outside the operating envelope raise ``ValueError``.
     """
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-    if _is_concrete(state, wind_speed, current_speed):
-        check_envelope(state, delta_c, wind_speed, current_speed)
+    if _is_concrete(state, wind_speed, vessel, current_speed):
+        check_envelope(state, delta_c, wind_speed, vessel, current_speed)
+    if _is_concrete(state):
         state = jnp.asarray(state, jnp.float32)
-    return _step_jit(state, delta_c, wind_speed, wind_dir, vessel, dt, int(substeps),
-                     _current_arg(current_speed, current_dir))
+    return _step_jit[is_constant(vessel)](state, delta_c, wind_speed, wind_dir, vessel=vessel, dt=dt,
+                                          substeps=int(substeps), current=_current_arg(current_speed, current_dir))
 
 
 def initial_state(x0=0.0, y0=0.0, psi0=0.0):

@@ -95,8 +95,9 @@ def _check_speeds(speeds: tuple, check, where: str) -> None:
             raise ValueError(f"{where}: {e}") from None
 
 
-def parse_grid(obj) -> Grid:
-    """A :class:`Grid` from the decoded JSON ``obj`` (module docstring); ``ValueError`` (one line) if bad."""
+def parse_grid(obj, max_wind: float | None = None) -> Grid:
+    """A :class:`Grid` from the decoded JSON ``obj`` (module docstring); ``ValueError`` (one line) if bad
+    (winds above ``max_wind``, the vessel's ``wind_max`` in U, included)."""
     _keys(obj, _TOP_KEYS, "grid")
     cases = []
     raw_cases = obj.get("cases", [])
@@ -109,13 +110,14 @@ def parse_grid(obj) -> Grid:
             raise ValueError(f"{where}: missing path")
         vals = [float(_numbers([c.get(k, 0.0)], f"{where}.{k}")[0]) for k in _CASE_KEYS[1:]]
         try:
-            tracking.check_wind(vals[0], vals[1])
+            tracking.check_wind(vals[0], vals[1], max_wind)
             tracking.check_current(vals[2], vals[3])
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
         cases.append((_path(c["path"], where), *vals))
     blocks = {}
-    for name, check in (("wind", tracking.check_wind), ("current", tracking.check_current)):
+    wind = lambda s, d: tracking.check_wind(s, d, max_wind)  # noqa: E731
+    for name, check in (("wind", wind), ("current", tracking.check_current)):
         if name in obj:
             _keys(obj[name], _BLOCK_KEYS, f"grid: {name}")
             missing = [k for k in _BLOCK_KEYS if k not in obj[name]]
@@ -138,15 +140,16 @@ def parse_grid(obj) -> Grid:
     return Grid(tuple(cases), paths, w[0], w[1], c[0], c[1])
 
 
-def load_grid(spec: str) -> Grid:
-    """``"default"`` or a JSON grid file; ``ValueError`` naming the file and the problem."""
+def load_grid(spec: str, max_wind: float | None = None) -> Grid:
+    """``"default"`` or a JSON grid file; ``ValueError`` naming the file and the problem (``max_wind``: the
+    vessel's ``wind_max``, U)."""
     if spec == "default":
         return default_grid()
     from maritime_jax import files
 
     obj = files.read_json(spec, "--disturbance-grid")
     try:
-        return parse_grid(obj)
+        return parse_grid(obj, max_wind)
     except ValueError as e:
         raise ValueError(f"--disturbance-grid {spec}: {e}") from None
 
@@ -177,8 +180,9 @@ def conditions(grid: Grid) -> tuple[list[tuple], dict]:
     return list(unique), cells
 
 
-def run(controller, params, conds: Sequence[tuple], *, batched: bool = False) -> dict[str, np.ndarray]:
-    """Metrics of ``controller(params, ...)`` on every case of ``conds``: arrays (C,), or (P, C) if ``batched``
+def run(controller, params, conds: Sequence[tuple], vessel, *, batched: bool = False) -> dict[str, np.ndarray]:
+    """Metrics of ``controller(params, ...)`` steering ``vessel`` on every case of ``conds``: arrays (C,), or
+    (P, C) if ``batched``
     (``params`` then has a leading policy axis, see :func:`tracking.run_policies`).
 
     Keys: ``success``, ``completed``, ``reached_fraction``, ``d_rmse``, ``steps``.
@@ -191,7 +195,7 @@ def run(controller, params, conds: Sequence[tuple], *, batched: bool = False) ->
         sub = [conds[i] for i in idx]
         cases = tracking.make_cases([c[0] for c in sub], [c[1:3] for c in sub], currents=[c[3:5] for c in sub],
                                     product=False)
-        res = (tracking.run_policies if batched else tracking.run_cases)(controller, params, cases)
+        res = (tracking.run_policies if batched else tracking.run_cases)(controller, params, cases, vessel)
         total = np.maximum(np.asarray(cases.num_waypoints) - 1, 1)
         reached = np.asarray(res.waypoints_reached)
         metrics = {"success": reached >= total, "completed": np.asarray(res.completed),

@@ -15,11 +15,12 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from maritime_jax.sim import ENVELOPE
+from maritime_jax.sim.current import MAX_CURRENT
 
 NAMES = ("wind_speed", "wind_dir", "current_speed", "current_dir")
-SPEED_LIMITS = {"wind_speed": ENVELOPE["wind_speed"], "current_speed": ENVELOPE["current_speed"]}
-"""Envelope (U_des) of the two speeds; the directions only need to be finite."""
+SPEED_LIMITS = {"current_speed": (0.0, MAX_CURRENT)}
+"""Envelope (U_des) of the current speed; the wind speed's is the vessel's (``wind_max``), the directions
+only need to be finite."""
 
 
 @struct.dataclass
@@ -68,10 +69,11 @@ def fixed(wind_speed=0.0, wind_dir=0.0, current_speed=0.0, current_dir=0.0, shap
     return Disturbance(*(jnp.broadcast_to(jnp.asarray(v, jnp.float32), shape) for v in vals))
 
 
-def check_range(name: str, rng) -> tuple[float, float]:
+def check_range(name: str, rng, wind_max: float | None = None) -> tuple[float, float]:
     """Validated ``(lo, hi)`` floats of the range of ``name`` (one of :data:`NAMES`); else ``ValueError``.
 
-    ``lo <= hi``, both finite, and for the speeds inside the simulator's envelope.
+    ``lo <= hi``, both finite, and for the speeds inside the simulator's envelope (the wind's upper
+    bound is the vessel's ``wind_max``; unchecked if None).
     """
     try:
         lo, hi = (float(a) for a in rng)
@@ -81,8 +83,9 @@ def check_range(name: str, rng) -> tuple[float, float]:
         raise ValueError(f"{name}_range must be finite, got {lo:g},{hi:g}")
     if lo > hi:
         raise ValueError(f"{name}_range has lo > hi ({lo:g} > {hi:g}); give lo,hi with lo <= hi")
-    if name in SPEED_LIMITS:
-        a, b = SPEED_LIMITS[name]
+    limits = {**SPEED_LIMITS, "wind_speed": (0.0, math.inf if wind_max is None else float(wind_max))}
+    if name in limits:
+        a, b = limits[name]
         if lo < a or hi > b:
             raise ValueError(f"{name}_range {lo:g},{hi:g} is outside the envelope [{a:g}, {b:g}] U_des")
     return lo, hi

@@ -211,9 +211,9 @@ def zigzag_metrics(traj: Trajectory, heading, side: float) -> dict:
             "switch_times": jnp.stack(switch_t)}
 
 
-def _check_angle(name: str, deg) -> float:
+def _check_angle(name: str, deg, vessel: Vessel) -> float:
     deg = float(deg)
-    limit = math.degrees(sim.MAX_RUDDER)
+    limit = math.degrees(vessel.max_rudder)
     if not math.isfinite(deg) or not 0.0 < deg <= limit + 1e-9:
         raise ValueError(f"{name} must be a finite angle in (0, {limit:g}] degrees, got {deg!r}")
     return math.radians(deg)
@@ -246,7 +246,7 @@ def turning_circle(vessel: Vessel = sim.KCS, rudder_deg: float = 35.0, side: str
                    dt: float = DT_MANEUVER, substeps: int = SUBSTEPS, max_time: float = MAX_TIME,
                    interpolate: bool = True) -> ManeuverResult:
     """Turning circle with ``rudder_deg`` (0, 35] held to ``side``, run to 540° of heading change."""
-    rudder, sign = _check_angle("rudder", rudder_deg), _sign(side)
+    rudder, sign = _check_angle("rudder", rudder_deg, vessel), _sign(side)
     level = math.radians(TURN_DONE_DEG)
 
     def done(state, _switches):  # start heading is 0
@@ -263,8 +263,8 @@ def zigzag(vessel: Vessel = sim.KCS, angle_deg: float = 10.0, side: str = "starb
            max_time: float = MAX_TIME) -> ManeuverResult:
     """Zig-zag ``angle_deg``/``heading_deg`` (default the same: 10 gives the 10°/10° test), rudder to
     ``side`` first, run to the 4th switch."""
-    rudder, sign = _check_angle("zig-zag angle", angle_deg), _sign(side)
-    heading = rudder if heading_deg is None else _check_angle("zig-zag heading", heading_deg)
+    rudder, sign = _check_angle("zig-zag angle", angle_deg, vessel), _sign(side)
+    heading = rudder if heading_deg is None else _check_angle("zig-zag heading", heading_deg, vessel)
 
     def done(_state, switches):
         hit = np.flatnonzero(switches >= ZIGZAG_DONE_SWITCHES)
@@ -282,9 +282,10 @@ IMO_SOURCE = ("IMO resolution MSC.137(76), Standards for ship manoeuvrability (a
 
 
 def length_over_speed_s(vessel: Vessel) -> float | None:
-    """``L/U0`` in seconds (IMO's L/V with L in m and V in m/s), None where the vessel lacks L or U."""
+    """Full-scale ``L/U0`` in seconds (IMO's L/V with L in m and V in m/s; ``vessel.T_full``, which for a
+    model such as the KVLCC2 L7 is the full-scale ship's), None where it is not a positive number."""
     try:
-        value = float(vessel.L) / float(sim.derive(vessel).U_des)
+        value = float(vessel.T_full)
     except (AttributeError, TypeError, ZeroDivisionError):
         return None
     return value if math.isfinite(value) and value > 0 else None

@@ -82,6 +82,7 @@ class TrainConfig:
     wind_speed: float = 0.0
     wind_dir: float = 0.0
     substeps: int = 2
+    vessel: str = "kcs"
     chunk_episodes: int = 250
     # The learner (static: one compiled program per value). Shared fields above (networks, lrs, gamma, tau,
     # batch, buffer, update schedule, exploration schedule, bc_weight) apply to every learner.
@@ -156,13 +157,15 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
                     "the paper's)", "-"),
     "expert": ("the expert: los (the authors' LOS guidance + PD) or ilos (integral LOS)", "-"),
     "kp": ("expert's proportional gain K_p on the heading error", "rad of rudder per rad"),
-    "kd": ("expert's derivative gain K_d on the yaw rate r", "rad of rudder per unit of r, i.e. L/U_des"),
+    "kd": ("expert's derivative gain K_d on the yaw rate r", "rad of rudder per unit of r, i.e. L/U"),
     "lookahead": ("LOS lookahead distance Delta", "L (ship lengths)"),
     "ilos_sigma": ("ILOS integral gain sigma (expert ilos only)", "1/L"),
-    "wind_speed": ("constant wind speed during training", "U_des"),
+    "wind_speed": ("constant wind speed during training", "U, the vessel's speed unit (U_des for KCS)"),
     "wind_dir": ("direction the training wind blows towards, from the x-axis", "rad"),
     "substeps": ("RK4 sub-steps per 0.3 env step (more where the state is stiff); numerics, not the algorithm",
                  "sub-steps"),
+    "vessel": ("the ship: a built-in vessel (maritime-jax vessels) or the path of a vessel .json file; static",
+               "-"),
     "chunk_episodes": ("progress, metrics and checkpoint granularity (never changes results)", "episodes"),
     "algo": ("the learner: ddpg (the paper's), td3 (Fujimoto et al. 2018) or sac (Haarnoja et al. 2018); static",
              "-"),
@@ -288,7 +291,9 @@ def _check_ranges(c: TrainConfig) -> None:
     need(math.isfinite(c.bc_weight) and c.bc_weight >= 0, f"bc_weight must be >= 0, got {c.bc_weight}")
     need(math.isfinite(c.expert_noise_std) and c.expert_noise_std >= 0,
          f"expert_noise_std must be >= 0, got {c.expert_noise_std}")
-    need(0.0 <= c.wind_speed <= 10.0, f"wind_speed must be in [0, 10] U_des, got {c.wind_speed}")
+    wind_max = _vessel(c).wind_max
+    need(0.0 <= c.wind_speed <= wind_max, f"wind_speed must be in [0, {wind_max:g}] U (the vessel's envelope), "
+                                          f"got {c.wind_speed}")
     need(math.isfinite(c.wind_dir), f"wind_dir must be finite, got {c.wind_dir}")
     _validate_disturbances(c)
     need(c.lookahead > 0, f"lookahead must be positive, got {c.lookahead}")
@@ -311,6 +316,18 @@ def _check_ranges(c: TrainConfig) -> None:
         need(v in choices, f"{name} must be one of {', '.join(choices)}, got {v!r}")
 
 
+def _vessel(c: TrainConfig):
+    """The config's vessel (``ValueError`` naming the problem with a bad name or file)."""
+    from maritime_jax.sim.vessel_io import get_vessel
+
+    if not isinstance(c.vessel, str) or not c.vessel:
+        raise ValueError(f"vessel must be a built-in name or a .json path, got {c.vessel!r}")
+    try:
+        return get_vessel(c.vessel)
+    except ValueError as e:
+        raise ValueError(f"vessel: {e}") from None
+
+
 def _validate_disturbances(c: TrainConfig) -> None:
     lo, hi = disturbances.SPEED_LIMITS["current_speed"]
     if not (math.isfinite(c.current_speed) and lo <= c.current_speed <= hi):
@@ -323,7 +340,7 @@ def _validate_disturbances(c: TrainConfig) -> None:
             continue
         if not (isinstance(rng, tuple) and len(rng) == 2):
             raise ValueError(f"{name} must be a pair lo,hi, got {rng!r}")
-        disturbances.check_range(fixed, rng)
+        disturbances.check_range(fixed, rng, wind_max=_vessel(c).wind_max)
         if getattr(c, fixed) != FIELDS[fixed].default:
             raise ValueError(f"give either {fixed} or {name}, not both (the range replaces the fixed value)")
 

@@ -339,16 +339,22 @@ def save_checkpoint(path: str, ts: TrainState, config: TrainConfig) -> None:
                     trim={_BUFFER_KEY: min(int(ts.buffer.size), config.buffer_size)})
 
 
-def load_run(run_dir: str) -> tuple[TrainConfig, TrainState]:
-    """Config and final state of a run directory (``RunDirError``, one line, if it is not a readable run)."""
+def load_config(run_dir: str) -> TrainConfig:
+    """The :class:`TrainConfig` of a run directory (its ``vessel`` is the vessel the run trained);
+    ``RunDirError`` (one line) if it is not a readable run."""
     cfg_path = os.path.join(run_dir, CONFIG_FILE)
     ckpt_path = os.path.join(run_dir, CHECKPOINT_FILE)
     if not os.path.isfile(cfg_path) or not os.path.isfile(ckpt_path):
         raise RunDirError(f"{run_dir} is not a training run (needs {CONFIG_FILE} and {CHECKPOINT_FILE})")
     try:
-        config = read_config(cfg_path)
+        return read_config(cfg_path)
     except ValueError as e:
         raise RunDirError(str(e)) from None
+
+
+def load_run(run_dir: str) -> tuple[TrainConfig, TrainState]:
+    """Config and final state of a run directory (``RunDirError``, one line, if it is not a readable run)."""
+    config = load_config(run_dir)
     return config, _load_state(run_dir, config, config_mod.hyperparams(config))
 
 

@@ -70,6 +70,7 @@ import numpy as np
 from maritime_jax import files, host
 from maritime_jax.agents import learner as learner_mod
 from maritime_jax.control import controllers
+from maritime_jax.sim.vessel_io import get_vessel
 from maritime_jax.training import checkpoint, records
 from maritime_jax.training import config as config_mod
 from maritime_jax.training.config import FIELDS, TRACED_FIELDS, TrainConfig
@@ -848,7 +849,8 @@ def evaluate_members(members, actors, groups, eval_paths) -> list[list[dict]]:
     for group in groups:
         apply = member_actor_apply(group[0].config)
         params = np.stack([actors[m.index] for m in group])
-        res = tracking.run_policies(controllers.rl_controller(apply), params, cases)
+        vessel = get_vessel(group[0].config.vessel)  # static field: one vessel per group
+        res = tracking.run_policies(controllers.rl_controller(apply, vessel.max_rudder), params, cases, vessel)
         res = tracking.Results(**{f.name: getattr(res, f.name) for f in dataclasses.fields(res) if f.name != "track"},
                                track=None)
         import jax
