@@ -351,6 +351,10 @@ class Context:
     a cache hit.
     ``vessel``: the ship of every training and evaluation (a built-in name or a vessel .json file; the
     paper's KCS by default; reused runs must have trained it).
+    ``algo``: the learner of every training (the paper's DDPG by default; ``td3``/``sac`` keep each
+    preset's other fields, so ``paper`` with them is the paper-style protocol without cloning).
+    ``with_disturbances``: also run :mod:`experiments.disturbance_training` (not in the paper), on
+    ``disturbance_grid`` (a :class:`~maritime_jax.tasks.disturbance_grid.Grid`; default the default grid).
     """
 
     out_dir: str
@@ -367,6 +371,9 @@ class Context:
     rl_jitter_copies: int = 8
     devices: Any = None
     vessel: str = "kcs"
+    algo: str = "ddpg"
+    with_disturbances: bool = False
+    disturbance_grid: Any = None
     timings: dict = field(default_factory=dict)
     _pops: dict = field(default_factory=dict, repr=False)
     _evals: dict = field(default_factory=dict, repr=False)
@@ -403,12 +410,17 @@ class Context:
         """
         from maritime_jax.training.config import preset_config
 
-        cfg = preset_config(preset, **{"vessel": self.vessel, **self.overrides})
+        cfg = preset_config(preset, **{"vessel": self.vessel, "algo": self.algo, **self.overrides})
         if which == "expert":
             return cfg
         if which == "ablation":
             return cfg.replace(pd_episodes=0)
         raise ValueError(f"unknown training {which!r}")
+
+    @property
+    def learner(self) -> str:
+        """The learner's name for titles (``DDPG``, ``TD3``, ``SAC``)."""
+        return self.algo.upper()
 
     def stop_after_chunks(self, preset: str, which: str) -> int | None:
         """Chunks after which a one-seed ``which`` run stops early (None: the whole protocol)."""
@@ -437,6 +449,8 @@ class Context:
             cfg, ts = load_run(given)  # validates (RunDirError) before anything else runs
             if self.ship(cfg.vessel) != self.ship():
                 raise RunDirError(f"{given} trained vessel {cfg.vessel!r}, not {self.vessel!r}")
+            if cfg.algo != self.algo:
+                raise RunDirError(f"{given} trained learner {cfg.algo!r}, not {self.algo!r} (give --algo {cfg.algo})")
             try:
                 summary = files.read_json(os.path.join(given, SUMMARY_FILE), "run summary")
             except ValueError as e:

@@ -15,8 +15,10 @@ training condition (mean over seeds).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -65,39 +67,65 @@ def block_stats(metrics: dict, cells: dict, pd: dict | None = None) -> dict:
     return out
 
 
-def run(sweeps: dict[str, str], out: str) -> dict:
-    """Evaluate every sweep (label -> directory) and PD on the default grid; write results and heat maps."""
+class Agents(NamedTuple):
+    """One training condition's members: ``apply(params, obs)``, params (M, ...), per-member training
+    success over the last 500 episodes, the condition's disturbance fields and where they were trained."""
+
+    apply: Callable
+    params: Any
+    train_success: list
+    config: dict
+    source: str
+
+
+def from_sweep(sweep_dir: str) -> Agents:
+    apply, params, rows = load_sweep(sweep_dir)
+    return Agents(apply, params, [r["success_rate_last_500"] for r in rows],
+                  {k: v for k, v in rows[0]["config"].items() if "wind" in k or "current" in k}, sweep_dir)
+
+
+def evaluate(agents: dict[str, Agents], out: str, vessel=None, grid=None) -> dict:
+    """Evaluate every condition's members (label -> :class:`Agents`) and LOS-PD on ``grid``.
+
+    ``vessel``: the ship (default KCS, the study's); ``grid``: default the default grid (it needs the
+    Table 3 cases and both a wind and a current block). Writes ``results.json``, ``table.md`` and one heat
+    map per condition into ``out``; returns the results.
+    """
     from maritime_jax.control.controllers import pd_controller, rl_controller
-    from maritime_jax.sim import KCS  # the study's ship (its sweeps trained the KCS)
+    from maritime_jax.sim import KCS
     from maritime_jax.tasks import disturbance_grid as dg
     from maritime_jax.viz.disturbance_map import save_grid_heatmap
 
+    vessel = KCS if vessel is None else vessel
     os.makedirs(out, exist_ok=True)
-    grid = dg.default_grid()
+    grid = dg.default_grid() if grid is None else grid
     conds, cells = dg.conditions(grid)
-    fn, p = pd_controller(KCS.max_rudder)
-    pd = dg.run(fn, p, conds, KCS)
-    result = {"grid": "default", "cases": len(conds), "pd": block_stats(pd, cells), "agents": {},
+    fn, p = pd_controller(vessel.max_rudder)
+    pd = dg.run(fn, p, conds, vessel)
+    result = {"grid": "default" if grid == dg.default_grid() else dataclasses.asdict(grid), "cases": len(conds), "pd": block_stats(pd, cells), "agents": {},
               "table3_cases": [list(conds[i]) for i in cells["cases"]]}
-    for label, d in sweeps.items():
-        apply, params, rows = load_sweep(d)
-        m = dg.run(rl_controller(apply, KCS.max_rudder), params, conds, KCS, batched=True)
+    for label, a in agents.items():
+        m = dg.run(rl_controller(a.apply, vessel.max_rudder), a.params, conds, vessel, batched=True)
         entry = block_stats(m, cells, pd)
-        entry["sweep"] = d
-        entry["train_success_last_500"] = _ms([r["success_rate_last_500"] for r in rows])
-        entry["config"] = {k: v for k, v in rows[0]["config"].items() if "wind" in k or "current" in k}
-        entry["table3_per_case_d_rmse"] = [_ms(m["d_rmse"][:, i]) for i in cells["cases"]]
+        entry.update(sweep=a.source, train_success_last_500=_ms(a.train_success), config=a.config,
+                     table3_per_case_d_rmse=[_ms(np.atleast_2d(m["d_rmse"])[:, i]) for i in cells["cases"]])
+        entry["heatmap"] = os.path.join(out, f"grid_{label}.png")
         result["agents"][label] = entry
-        save_grid_heatmap(os.path.join(out, f"grid_{label}.png"), grid, cells, {"RL": m, "LOS-PD": pd},
-                          title=f"d_RMSE (L): RL trained in {LABELS.get(label, label)} (mean of {len(rows)} seeds; "
-                                f"\u00d7: a seed missed a waypoint) vs LOS-PD")
+        save_grid_heatmap(entry["heatmap"], grid, cells, {"RL": m, "LOS-PD": pd},
+                          title=f"d_RMSE (L): RL trained in {LABELS.get(label, label)} (mean of "
+                                f"{len(a.train_success)} seeds; \u00d7: a seed missed a waypoint) vs LOS-PD")
     result["table3_pd_per_case_d_rmse"] = [float(pd["d_rmse"][i]) for i in cells["cases"]]
     files.write_atomic(os.path.join(out, "results.json"), json.dumps(result, indent=2))
-    files.write_atomic(os.path.join(out, "table.md"), table(result) + "\n")
+    files.write_atomic(os.path.join(out, "table.md"), table(result) + "\n\n" + per_case_table(result) + "\n")
     return result
 
 
-def _fmt(e: dict, digits: int = 3) -> str:
+def run(sweeps: dict[str, str], out: str) -> dict:
+    """:func:`evaluate` on one sweep directory per training condition (label -> directory)."""
+    return evaluate({label: from_sweep(d) for label, d in sweeps.items()}, out)
+
+
+def fmt(e: dict, digits: int = 3) -> str:
     return f"{e['mean']:.{digits}f} ± {e['std']:.{digits}f}" if e.get("n", 1) > 1 else f"{e['mean']:.{digits}f}"
 
 
@@ -109,11 +137,11 @@ def table(result: dict) -> str:
     lines = [head, "|" + "---|" * 11]
     for label, e in result["agents"].items():
         n = e["train_success_last_500"]["n"]
-        lines.append(f"| RL ({LABELS.get(label, label)}) | {n} | {_fmt(e['train_success_last_500'])} "
-                     f"| {_fmt(e['table3']['d_rmse'], 4)} | {_fmt(e['table3']['success'], 2)} "
-                     f"| {_fmt(e['wind']['d_rmse'], 4)} | {_fmt(e['wind']['success'], 2)} "
-                     f"| {_fmt(e['current']['d_rmse'], 4)} | {_fmt(e['current']['success'], 2)} "
-                     f"| {_fmt(e['grid']['reached_fraction'], 4)} | {_fmt(e['grid']['beats_pd'], 2)} |")
+        lines.append(f"| RL ({LABELS.get(label, label)}) | {n} | {fmt(e['train_success_last_500'])} "
+                     f"| {fmt(e['table3']['d_rmse'], 4)} | {fmt(e['table3']['success'], 2)} "
+                     f"| {fmt(e['wind']['d_rmse'], 4)} | {fmt(e['wind']['success'], 2)} "
+                     f"| {fmt(e['current']['d_rmse'], 4)} | {fmt(e['current']['success'], 2)} "
+                     f"| {fmt(e['grid']['reached_fraction'], 4)} | {fmt(e['grid']['beats_pd'], 2)} |")
     pd = result["pd"]
     lines.append(f"| LOS-PD (expert) | - | - | {pd['table3']['d_rmse']['mean']:.4f} "
                  f"| {pd['table3']['success']['mean']:.2f} "
@@ -129,7 +157,7 @@ def per_case_table(result: dict) -> str:
     lines = ["| case | path | V_w | β_w | " + " | ".join(f"RL ({LABELS.get(k, k)})" for k in labels) + " | LOS-PD |",
              "|" + "---|" * (5 + len(labels))]
     for i, c in enumerate(result["table3_cases"]):
-        cols = " | ".join(_fmt(result["agents"][k]["table3_per_case_d_rmse"][i], 4) for k in labels)
+        cols = " | ".join(fmt(result["agents"][k]["table3_per_case_d_rmse"][i], 4) for k in labels)
         pd = result["table3_pd_per_case_d_rmse"][i]
         lines.append(f"| {i + 1} | {c[0]} | {c[1]:g} | {c[2]:+.3f} | {cols} | {pd:.4f} |")
     return "\n".join(lines)

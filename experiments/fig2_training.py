@@ -95,7 +95,7 @@ def run(ctx: common.Context) -> dict:
 
     presets = {}
     plots = [learning_curves(ctx, "expert", ctx.path(NAME, "learning_curves.png"),
-                             f"Fig. 2: DDPG with {ctx.config(ctx.presets[0], 'expert').pd_episodes} LOS-PD expert "
+                             f"Fig. 2: {ctx.learner} with {ctx.config(ctx.presets[0], 'expert').pd_episodes} LOS-PD expert "
                              f"episodes, {common.seeds_note(ctx.seeds)} per preset")]
     for p in ctx.presets:
         rec = ctx.training_record(p, "expert")

@@ -21,7 +21,7 @@ def run(ctx: common.Context) -> dict:
         panels.append(common.rl_pd_panel(case, f"{path} (calm)"))
     plots = common.save_panels(ctx, NAME, panels, [f"{common.slug(r['path'])}.png" for r in rows],
                                "calm_paths_overview.png", 5,
-                               f"Calm water: DDPG per preset ({common.seeds_note(ctx.seeds)}) vs LOS-PD")
+                               f"Calm water: {ctx.learner} per preset ({common.seeds_note(ctx.seeds)}) vs LOS-PD")
     summary = common.rl_pd_summary(rows, "paths", "path")
     return {"paths": rows, "summary": summary, "plots": plots}
 

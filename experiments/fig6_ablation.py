@@ -54,7 +54,7 @@ def run(ctx: common.Context) -> dict:
             colors[f"preset {p}, {tag}"] = common.preset_color(p, i)
             styles[f"preset {p}, {tag}"] = "-" if which == "expert" else "--"
     plots = [learning_curves(ctx, "ablation", ctx.path(NAME, "learning_curves.png"),
-                             f"Fig. 6: DDPG without the expert (pd_episodes = 0), {common.seeds_note(ctx.seeds)} "
+                             f"Fig. 6: {ctx.learner} without the expert (pd_episodes = 0), {common.seeds_note(ctx.seeds)} "
                              "per preset")]
     plots.append(curves.plot_groups(groups, ctx.path(NAME, "comparison.png"), colors=colors, linestyles=styles,
                                     panels=curves.GROUP_PANELS[::2],

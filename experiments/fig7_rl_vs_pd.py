@@ -25,7 +25,7 @@ def run(ctx: common.Context) -> dict:
                      "pd_vs_paper": common.verdict(row["pd"]["d_rmse"], paper["pd"]), **row})
         panels.append(common.rl_pd_panel(case, f"Fig. 7: {path}"))
     plots = common.save_panels(ctx, NAME, panels, [f"{common.slug(r['path'])}.png" for r in rows], "rl_vs_pd.png", 3,
-                               f"Fig. 7: DDPG per preset ({common.seeds_note(ctx.seeds)}) vs LOS-PD (calm water)")
+                               f"Fig. 7: {ctx.learner} per preset ({common.seeds_note(ctx.seeds)}) vs LOS-PD (calm water)")
     presets = list(rows[0]["presets"])
     summary = {"paths": len(rows), "paper_rl_better_count": len(rows),
                "presets": {p: {"rl_better_count": sum(r["presets"][p]["rl_better"] for r in rows),

@@ -18,13 +18,19 @@ from __future__ import annotations
 import sys
 import time
 
-from experiments import (common, fig2_training, fig3_4_calm_paths, fig6_ablation, fig7_rl_vs_pd, random_goals,
-                         table3_wind)
+from experiments import (common, disturbance_training, fig2_training, fig3_4_calm_paths, fig6_ablation,
+                         fig7_rl_vs_pd, random_goals, table3_wind)
 from maritime_jax import files, host
 
 RUN_ORDER = (fig2_training, fig3_4_calm_paths, table3_wind, fig7_rl_vs_pd, random_goals, fig6_ablation)
 """Execution order: everything that needs only the expert-seeded run first, the ablation last."""
 REPORT_ORDER = (fig2_training, fig3_4_calm_paths, table3_wind, fig6_ablation, fig7_rl_vs_pd, random_goals)
+OPTIONAL = {"with_disturbances": disturbance_training}
+"""Experiments beyond the paper, run (last) when the context asks for them."""
+
+
+def _modules(ctx: common.Context, order) -> tuple:
+    return tuple(order) + tuple(m for flag, m in OPTIONAL.items() if getattr(ctx, flag))
 
 
 def run_all(ctx: common.Context, command: str | None = None) -> dict:
@@ -33,8 +39,9 @@ def run_all(ctx: common.Context, command: str | None = None) -> dict:
     meta = common.machine_info()
     meta["command"] = command
     experiments, walls = {}, {}
-    for i, mod in enumerate(RUN_ORDER, 1):
-        common.say(f"== [{i}/{len(RUN_ORDER)}] {mod.NAME}: {mod.__doc__.strip().splitlines()[0]}")
+    run_order = _modules(ctx, RUN_ORDER)
+    for i, mod in enumerate(run_order, 1):
+        common.say(f"== [{i}/{len(run_order)}] {mod.NAME}: {mod.__doc__.strip().splitlines()[0]}")
         t0 = time.perf_counter()
         experiments[mod.NAME] = mod.run(ctx)
         walls[mod.NAME] = round(time.perf_counter() - t0, 2)
@@ -51,14 +58,15 @@ def run_all(ctx: common.Context, command: str | None = None) -> dict:
                  "ablation_protocol_episodes": ctx.config(p0, "ablation").episodes,
                  "config_overrides": dict(ctx.overrides),
                  "calm_paths": list(ctx.calm_paths), "wind_cases": [[p, list(w)] for p, w in ctx.wind_cases],
-                 "random_goal_episodes": ctx.random_goal_episodes, "vessel": ctx.vessel},
+                 "random_goal_episodes": ctx.random_goal_episodes, "vessel": ctx.vessel,
+                 "algo": ctx.algo},
         "paper": {"calm_rl": common.PAPER_CALM_RL, "wind_rl": common.PAPER_WIND_RL, "fig7": common.PAPER_FIG7,
                   "ablation": common.PAPER_ABLATION, "fig2": common.PAPER_FIG2},
         "presets": {p: {"description": common.preset_description(p), "config": ctx.config(p, "expert").to_dict()}
                     for p in ctx.presets},
         "deviations": common.deviation_rows(),
         "training": {p: {w: ctx.training_record(p, w) for w in common.WHICH} for p in ctx.presets},
-        "experiments": {m.NAME: experiments[m.NAME] for m in REPORT_ORDER},
+        "experiments": {m.NAME: experiments[m.NAME] for m in _modules(ctx, REPORT_ORDER)},
         "timings": {"total_wall_s": wall, "experiment_wall_s": walls, **ctx.timings},
     }
     files.write_json(ctx.path("results.json"), results)
@@ -101,6 +109,12 @@ def _headline(res: dict) -> list[str]:
     lines.append(f"Fresh random destinations ({rg['episodes']}): " + "; ".join(
         f"preset {p} RL success {common.stat_cell(x['stats']['success_rate'], 3)}" for p, x in rg["presets"].items())
         + f"; LOS-PD {rg['pd']['success_rate']:.3f}.")
+    if "disturbance_training" in ex:
+        dt = ex["disturbance_training"]
+        lines.append(f"Randomised-disturbance training (not in the paper; preset {dt['preset']}): Table 3 mean d_RMSE "
+                     + "; ".join(f"{disturbance_training.LABELS[k]} {disturbance_training.cell(e['table3']['d_rmse'])}"
+                                 for k, e in dt["agents"].items())
+                     + f"; LOS-PD {dt['pd']['table3']['d_rmse']['mean']:.4f}.")
     return lines
 
 
@@ -134,6 +148,11 @@ def render_report(res: dict) -> str:
     m, mode, tm = res["meta"], res["mode"], res["timings"]
     vessel = mode.get("vessel", "kcs")
     out = ["# Reproduction report: Alam & Carlucho (2024), expert-seeded DDPG for KCS path following", ""]
+    algo = mode.get("algo", "ddpg")
+    if algo != "ddpg":
+        out += [f"**Learner: {algo.upper()}, not the paper's DDPG.** Every training below uses {algo.upper()} "
+                "with each preset's other fields (preset `paper` = the paper's protocol without cloning); the "
+                "paper's figures are DDPG's.", ""]
     if vessel != "kcs":
         out += [f"**Vessel: {vessel}, not the paper's KCS.** The paper's figures are for KCS; the comparisons "
                 "with them below are for orientation only.", ""]
@@ -169,8 +188,9 @@ def render_report(res: dict) -> str:
     out += ["", "The machine is shared: timings are noisy (see the load averages).", ""]
     out += ["## Training runs", "", _training_table(res), ""]
     out += ["## Experiments", ""]
-    for mod in REPORT_ORDER:
-        out += [mod.report(res["experiments"][mod.NAME]), ""]
+    for mod in (*REPORT_ORDER, *OPTIONAL.values()):
+        if mod.NAME in res["experiments"]:
+            out += [mod.report(res["experiments"][mod.NAME]), ""]
     out += ["## Protocol notes", "",
             "- Training: the presets' configs are in results.json (`presets`); both share the paper's protocol "
             "(5000 episodes, 2000 expert, one ship) and Table 1's hyperparameters (actor lr 5e-4, critic lr 3e-3, "

@@ -34,7 +34,7 @@ def run(ctx: common.Context) -> dict:
         panels.append(common.rl_pd_panel(case, title, wind_speed=vw, wind_dir=bw))
     plots = common.save_panels(ctx, NAME, panels, [f"case{r['case']}_{common.slug(r['path'])}.png" for r in rows],
                                "wind_cases_overview.png", 3,
-                               "Wind (Table 3): DDPG per preset, trained in calm water, vs LOS-PD")
+                               f"Wind (Table 3): {ctx.learner} per preset, trained in calm water, vs LOS-PD")
     summary = common.rl_pd_summary(rows, "cases", "case")
     return {"cases": rows, "summary": summary, "plots": plots}
 

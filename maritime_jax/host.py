@@ -26,6 +26,7 @@ import dataclasses
 import datetime
 import os
 import platform
+import time
 import sys
 
 NO_SETUP_ENV = "MARITIME_JAX_NO_HOST_SETUP"
@@ -76,10 +77,38 @@ def _cpu_has_avx512() -> bool:
     return False
 
 
+def _cpu_busy_ticks() -> dict[int, int]:
+    """Busy jiffies per CPU from ``/proc/stat`` (empty where it cannot be read)."""
+    out = {}
+    try:
+        with open("/proc/stat") as f:
+            for line in f:
+                name, *vals = line.split()
+                if name.startswith("cpu") and name[3:].isdigit():
+                    v = [int(x) for x in vals]
+                    out[int(name[3:])] = sum(v) - v[3] - (v[4] if len(v) > 4 else 0)  # minus idle, iowait
+    except (OSError, ValueError, IndexError):
+        return {}
+    return out
+
+
+def idlest_cores(cores, k: int, sample_s: float = 0.1) -> list[int]:
+    """The ``k`` of ``cores`` that were least busy over the next ``sample_s`` seconds (Linux
+    ``/proc/stat``; elsewhere the first ``k``), so that concurrent one-thread runs take different cores."""
+    cores = sorted(cores)
+    before = _cpu_busy_ticks()
+    if not before:
+        return cores[:k]
+    time.sleep(sample_s)
+    after = _cpu_busy_ticks()
+    busy = {c: after.get(c, 0) - before.get(c, 0) for c in cores}
+    return sorted(sorted(cores, key=lambda c: (busy[c], c))[:k])
+
+
 def configure(threads: int | None = None, cpu_devices: bool | int = False, tune_cpu: bool = False) -> dict:
     """Set up this process before JAX's backend starts (module docstring); returns what it changed.
 
-    ``threads``: keep only the first ``threads`` CPU cores. ``cpu_devices``: ``True`` for one CPU
+    ``threads``: keep only ``threads`` CPU cores, the least busy ones (:func:`idlest_cores`). ``cpu_devices``: ``True`` for one CPU
     device per usable core, an int for that many, ``False`` to leave JAX's default. ``tune_cpu``:
     the ``bench sim`` XLA flags. The result has one key per change, None where nothing was changed:
     ``{"threads", "num_cpu_devices", "vector_width", "parallel_task_assigner"}``.
@@ -90,7 +119,7 @@ def configure(threads: int | None = None, cpu_devices: bool | int = False, tune_
     if threads is not None and hasattr(os, "sched_setaffinity"):
         cores = sorted(os.sched_getaffinity(0))
         if threads < len(cores):
-            os.sched_setaffinity(0, set(cores[:threads]))
+            os.sched_setaffinity(0, set(idlest_cores(cores, threads)))
             done["threads"] = threads
     flags = os.environ.get("XLA_FLAGS", "")
     if tune_cpu:

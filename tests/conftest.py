@@ -26,6 +26,27 @@ from maritime_jax.training import runs
 SMALL = C.TrainConfig(episodes=20, pd_episodes=10, buffer_size=5000, batch_size=32)
 """The CLI tests' ``--episodes 20 --pd-episodes 10 --buffer-size 5000 --batch-size 32``."""
 
+
+
+def assert_one_line_error(rc, err, *fragments):
+    """The CLI's bad-input contract: exit 2, one ``maritime-jax: error:`` line naming ``fragments``."""
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("maritime-jax: error: ") and "Traceback" not in err
+    for f in fragments:
+        assert f in lines[0], lines[0]
+
+
+def run_cli(capsys, *argv):
+    """``maritime_jax.cli.main(argv)`` in-process: ``(exit code, stdout, stderr)``."""
+    from maritime_jax import cli
+
+    rc = cli.main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
 _COMPILED: dict = {}
 _REAL_COMPILE_RUN = runs.compile_run
 

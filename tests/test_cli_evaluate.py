@@ -11,24 +11,15 @@ import pytest
 
 from maritime_jax import cli
 from maritime_jax.tasks.paths import PATH_NAMES
+from conftest import assert_one_line_error, run_cli
 
 PNG = b"\x89PNG\r\n\x1a\n"
 KEYS = {"path", "wind_speed", "wind_dir", "d_rmse", "waypoints_reached_fraction", "completed", "steps"}
 
 
 def run(capsys, *argv):
-    rc = cli.main(["evaluate", *argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
+    return run_cli(capsys, "evaluate", *argv)
 
-
-def assert_one_line_error(rc, err, *fragments):
-    assert rc == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("maritime-jax: error: ")
-    for f in fragments:
-        assert f in lines[0], lines[0]
 
 
 def test_unknown_path_lists_valid_names(capsys, tmp_path):

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import SMALL, cached_compile_run
+from conftest import SMALL, cached_compile_run, assert_one_line_error
 from maritime_jax import cli
 from maritime_jax.training import config as C
 from maritime_jax.training import runs
@@ -39,14 +39,6 @@ def main(*argv):
         rc = cli.main(list(argv))
     return rc, out.getvalue(), err.getvalue()
 
-
-def assert_one_line_error(rc, err, *fragments):
-    assert rc == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("maritime-jax: error: ") and "Traceback" not in err
-    for f in fragments:
-        assert f in lines[0], lines[0]
 
 
 def snapshot(d):

@@ -1,4 +1,4 @@
-"""The uniform ocean current (docs/current.md): zero current is the calm model bit for bit, the model
+"""The uniform ocean current (docs/physics.md, "Ocean current"): zero current is the calm model bit for bit, the model
 matches a float64 reference, a current only carries the ship along, and the course over ground.
 """
 

@@ -13,22 +13,14 @@ from maritime_jax.control.controllers import pd_controller
 from maritime_jax.sim import KCS
 from maritime_jax.tasks import disturbance_grid as dg
 from maritime_jax.tasks import tracking
+from conftest import assert_one_line_error, run_cli
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def run(capsys, *argv):
-    rc = cli.main(["evaluate", *argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
+    return run_cli(capsys, "evaluate", *argv)
 
-
-def assert_one_line_error(rc, err, *fragments):
-    assert rc == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("maritime-jax: error: "), err
-    for f in fragments:
-        assert f in lines[0], lines[0]
 
 
 def test_default_grid_cases():

@@ -17,18 +17,12 @@ from maritime_jax.control import guidance
 from maritime_jax.tasks import disturbances as D
 from maritime_jax.tasks import env
 from maritime_jax.training import config as C
+from conftest import assert_one_line_error
 
 RANGES = D.DisturbanceRanges(jnp.array([1.0, 6.0]), jnp.array([-3.0, 3.0]), jnp.array([0.05, 0.3]),
                              jnp.array([-1.0, 2.0]))
 LIMITS = {"wind_speed": (1.0, 6.0), "wind_dir": (-3.0, 3.0), "current_speed": (0.05, 0.3), "current_dir": (-1.0, 2.0)}
 
-
-def assert_one_line_error(rc, err, *fragments):
-    assert rc == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("maritime-jax: error: "), err
-    for f in fragments:
-        assert f in lines[0], lines[0]
 
 
 # ----------------------------------------------------------------------------- environment

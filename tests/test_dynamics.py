@@ -13,6 +13,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 import jax
 import jax.numpy as jnp
@@ -452,3 +453,26 @@ def test_host_configure_runs_before_jax_starts(tmp_path):
     n = int(subprocess.run([sys.executable, "-c", code2], env=env, capture_output=True, text=True, check=True,
                            cwd=tmp_path).stdout.split()[-1])
     assert n == 1
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2 or not os.path.exists("/proc/stat"), reason="needs 2 cores")
+def test_one_thread_runs_take_the_idle_core(tmp_path):
+    """Two one-thread runs side by side must not share a core: configure(threads=1) keeps the idlest."""
+    from maritime_jax import host
+
+    cores = sorted(os.sched_getaffinity(0))
+    busy = subprocess.Popen([sys.executable, "-c", "import os, time\nos.sched_setaffinity(0, {%d})\n"
+                             "t = time.time()\nwhile time.time() - t < 20: pass" % cores[0]])
+    try:
+        time.sleep(0.3)
+        assert host.idlest_cores(cores, 1) != [cores[0]]
+        code = ("import json, os; from maritime_jax import host; host.configure(threads=1); "
+                "print(json.dumps(sorted(os.sched_getaffinity(0))))")
+        env = {k: v for k, v in os.environ.items() if k != "MARITIME_JAX_NO_HOST_SETUP"}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                             cwd=tmp_path).stdout
+        got = json.loads(out.strip().splitlines()[-1])
+        assert len(got) == 1 and got[0] != cores[0]
+    finally:
+        busy.kill()
+    assert host.idlest_cores(cores, len(cores)) == cores

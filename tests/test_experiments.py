@@ -288,6 +288,13 @@ def test_reproduce_over_seeds_uses_one_sweep_per_preset(tmp_path):
     assert "2 seeds per preset" in text and " ± " in _table(text, "### Figs. 3-4")[2]
 
 
+def test_cli_reproduce_rejects_an_unknown_learner(tmp_path, capsys):
+    rc = cli.main(["reproduce", "--out", str(tmp_path / "o"), "--algo", "nosuch"])
+    err = capsys.readouterr()[1]
+    one_line_error(rc, err, "nosuch", "ddpg", "td3", "sac")
+    assert not (tmp_path / "o").exists()
+
+
 def test_cli_reproduce_bad_seed_combinations(tmp_path, capsys):
     rc = cli.main(["reproduce", "--out", str(tmp_path / "o"), "--quick", "--seeds", "2"])
     one_line_error(rc, capsys.readouterr()[1], "--quick trains one seed per preset")
@@ -344,6 +351,7 @@ def test_verdict_words():
 @pytest.mark.parametrize("argv, seeds, presets", [
     (["--quick"], 1, PRESETS), ([], 16, PRESETS), (["--seeds", "3", "--preset", "default"], 3, ("default",)),
     (["--full", "--preset", "paper", "--preset", "default", "--preset", "paper"], 16, PRESETS),
+    (["--quick", "--algo", "td3", "--with-disturbances"], 1, PRESETS),
 ])
 def test_cli_reproduce_builds_the_context(tmp_path, monkeypatch, argv, seeds, presets):
     """What `reproduce` hands to run_all: seeds per preset (16 in full mode, 1 with --quick) and the presets."""
@@ -363,6 +371,10 @@ def test_cli_reproduce_builds_the_context(tmp_path, monkeypatch, argv, seeds, pr
     assert cli.main(["reproduce", "--out", str(tmp_path / "o"), "--quiet", *argv]) == 0
     ctx = seen["ctx"]
     assert (ctx.seeds, ctx.presets, ctx.quick) == (seeds, presets, "--quick" in argv)
+    algo = argv[argv.index("--algo") + 1] if "--algo" in argv else "ddpg"
+    assert (ctx.algo, ctx.with_disturbances) == (algo, "--with-disturbances" in argv)
+    assert ctx.config("paper", "expert").algo == algo and ctx.config("paper", "expert").bc_weight == 0.0
+    assert (f"--algo {algo}" in seen["command"]) == (algo != "ddpg")
     assert (ctx.devices is None) == (seeds == 1)
     assert f"--seeds {seeds}" in seen["command"] and all(f"--preset {p}" in seen["command"] for p in presets)
 
@@ -401,3 +413,38 @@ def test_cli_reproduce_sets_up_cores_before_jax_starts(tmp_path, flags):
         assert (got["affinity"], got["ctx_devices"]) == (1, None)
     else:
         assert got == {"affinity": cores, "devices": cores, "ctx_devices": cores}
+
+
+def test_reproduce_with_disturbances_trains_both_conditions_and_compares_them(tmp_path):
+    """--with-disturbances: two more trainings (their configs draw per-episode disturbances), every agent
+    and PD on the grid; PD's Table 3 case equals the single-case tracking evaluation."""
+    from experiments import disturbance_training as dt
+    from maritime_jax.control.controllers import pd_controller
+    from maritime_jax.tasks import tracking
+    from maritime_jax.tasks.disturbance_grid import Grid
+
+    out = str(tmp_path / "out")
+    grid = Grid(cases=(("straight", 3.0, -1.5708, 0.0, 0.0),), paths=("straight",), wind_speeds=(0.0, 4.0),
+                wind_dirs=(0.7854,), current_speeds=(0.2,), current_dirs=(1.5708,))
+    ctx = common.Context(out_dir=out, progress=False, presets=("default",), overrides=TINY, ablation_episodes=10,
+                         calm_paths=("straight",), wind_cases=TABLE3_WIND_CASES[:1], random_goal_episodes=2,
+                         rl_jitter_copies=0, with_disturbances=True, disturbance_grid=grid)
+    res = reproduce.run_all(ctx, command="test")
+    x = res["experiments"]["disturbance_training"]
+    assert x["preset"] == "default" and x["seeds"] == 1 and list(x["agents"]) == ["calm", "wind", "wind_current"]
+    for label, ranges in dt.CONDITIONS.items():
+        with open(os.path.join(out, "default", f"sweep_{label}", "config.json")) as f:
+            base = json.load(f)["base"]
+        for k, v in ranges.items():
+            assert base[k] == pytest.approx(list(v)), k
+        assert (base["episodes"], base["pd_episodes"]) == (TINY["episodes"], TINY["pd_episodes"])
+        assert ("current_speed_range" in ranges) == (base["current_speed_range"] is not None)
+    for e in x["agents"].values():
+        assert open(os.path.join(out, e["heatmap"]), "rb").read(8) == PNG
+        assert e["table3"]["d_rmse"]["n"] == 1 and 0 <= e["grid"]["success"]["mean"] <= 1
+    fn, p = pd_controller(KCS.max_rudder)
+    alone = tracking.run_cases(fn, p, tracking.make_cases(["straight"], [(3.0, -1.5708)]), KCS)
+    assert x["pd"]["table3"]["d_rmse"]["mean"] == pytest.approx(float(alone.d_rmse[0]), rel=1e-6, abs=1e-7)
+    text = open(os.path.join(out, "report.md"), encoding="utf-8").read()
+    assert "### Training under randomised disturbances" in text and "RL (random wind + current)" in text
+    assert any("Randomised-disturbance training" in line for line in reproduce._headline(res))

@@ -400,3 +400,23 @@ def test_cli_sweep_resume_of_corrupt_files_is_one_line(uninterrupted, tmp_path, 
     err = capsys.readouterr().err
     assert rc == 2 and needle in err and err.count("\n") == 1, err
     assert {n: open(os.path.join(d, n), "rb").read() for n in os.listdir(d)} == before
+
+
+def test_learners_table_aggregates_a_sweep_per_learner_and_expert_setting(uninterrupted, tmp_path):
+    """experiments/learners.py: one cell per (algo, pd_episodes), statistics over that cell's members."""
+    from experiments import learners
+
+    r, d = uninterrupted
+    res = learners.run([d], str(tmp_path / "t"))
+    rows = r.summary["member_results"]
+    (cell,) = res["cells"]
+    assert (cell["algo"], cell["pd_episodes"], cell["expert"]) == ("ddpg", TINY["pd_episodes"], True)
+    assert sorted(cell["seeds"]) == sorted(m["seed"] for m in rows)
+    assert cell["success_last_500"]["mean"] == pytest.approx(np.mean([m["success_rate_last_500"] for m in rows]))
+    assert cell["seeds_ge_95"] == sum(m["success_rate_last_500"] >= 0.95 for m in rows)
+    firsts = [m["first_learner_success_episode"] for m in rows]
+    assert cell["first_learner_success_episode"]["n"] == sum(f is not None for f in firsts)
+    g = r.summary["groups"][0]
+    assert (cell["group_run_s"], cell["group_members"]) == (g["run_s"], len(g["members"]))
+    text = (tmp_path / "t" / "table.md").read_text()
+    assert "| - | DDPG | yes | 4 |" in text  # a library sweep without a preset

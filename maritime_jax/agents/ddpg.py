@@ -17,6 +17,7 @@ import optax
 from flax import struct
 
 from maritime_jax.agents import networks, shared
+from maritime_jax.agents import learner as learner_lib
 from maritime_jax.agents.learner import Learner
 from maritime_jax.agents.transitions import unpack
 from maritime_jax.training.config import HyperParams, TrainConfig
@@ -88,12 +89,4 @@ def update(state: DDPGState, rows, config: TrainConfig, hp: HyperParams, nets: N
 
 def learner(config: TrainConfig) -> Learner:
     """DDPG as a :class:`~maritime_jax.agents.learner.Learner` for ``config``."""
-    nets = make_networks(config)
-    return Learner(
-        name="ddpg",
-        init=lambda key, hp: init(key, config, hp, nets),
-        act=lambda state, obs, noise, std: shared.additive_noise(nets.actor(state.actor, obs), noise, std),
-        update=lambda state, rows, hp: update(state, rows, config, hp, nets),
-        policy=lambda state: state.actor,
-        actor_apply=nets.actor,
-        metric_names=METRICS)
+    return learner_lib.deterministic("ddpg", config, make_networks(config), init, update, METRICS)

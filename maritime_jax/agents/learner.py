@@ -40,6 +40,24 @@ class Learner(NamedTuple):
     metric_names: tuple[str, ...]
 
 
+def deterministic(name: str, config, nets, init, update, metric_names) -> Learner:
+    """A deterministic-actor :class:`Learner` (DDPG, TD3): Gaussian exploration added to the actor.
+
+    ``init(key, config, hp, nets)`` and ``update(state, rows, config, hp, nets)`` are the algorithm's;
+    its state has an ``actor`` leaf and ``nets.actor(params, obs)`` is the actor.
+    """
+    from maritime_jax.agents.shared import additive_noise
+
+    return Learner(
+        name=name,
+        init=lambda key, hp: init(key, config, hp, nets),
+        act=lambda state, obs, noise, std: additive_noise(nets.actor(state.actor, obs), noise, std),
+        update=lambda state, rows, hp: update(state, rows, config, hp, nets),
+        policy=lambda state: state.actor,
+        actor_apply=nets.actor,
+        metric_names=metric_names)
+
+
 def make(config) -> Learner:
     """The :class:`Learner` of ``config.algo`` for ``config``'s static shape (``ValueError`` if unknown)."""
     import importlib

@@ -26,6 +26,7 @@ import optax
 from flax import struct
 
 from maritime_jax.agents import networks, shared
+from maritime_jax.agents import learner as learner_lib
 from maritime_jax.agents.learner import Learner
 from maritime_jax.agents.transitions import unpack
 from maritime_jax.training.config import HyperParams, TrainConfig
@@ -109,12 +110,4 @@ def update(state: TD3State, rows, config: TrainConfig, hp: HyperParams, nets: ne
 
 def learner(config: TrainConfig) -> Learner:
     """TD3 as a :class:`~maritime_jax.agents.learner.Learner` (exploration as DDPG's)."""
-    nets = networks.ActorCritic(config)
-    return Learner(
-        name="td3",
-        init=lambda key, hp: init(key, config, hp, nets),
-        act=lambda state, obs, noise, std: shared.additive_noise(nets.actor(state.actor, obs), noise, std),
-        update=lambda state, rows, hp: update(state, rows, config, hp, nets),
-        policy=lambda state: state.actor,
-        actor_apply=nets.actor,
-        metric_names=METRICS)
+    return learner_lib.deterministic("td3", config, networks.ActorCritic(config), init, update, METRICS)

@@ -87,6 +87,7 @@ FULL_SEEDS = 16
 def _add_reproduce(sub):
     from experiments.common import QUICK_ABLATION_EPISODES
     from maritime_jax.cli.flags import preset_list
+    from maritime_jax.agents.learner import ALGOS
     from maritime_jax.training.config import PRESETS
 
     p = sub.add_parser(
@@ -123,6 +124,14 @@ def _add_reproduce(sub):
                         "(repeatable: one per preset)")
     p.add_argument("--ablation-run", metavar="RUN", action="append", default=[],
                    help="reuse this existing one-seed pd_episodes=0 run, likewise")
+    p.add_argument("--algo", choices=list(ALGOS), default="ddpg",
+                   help="the learner of every training (default ddpg, the paper's; td3 and sac keep each preset's "
+                        "other fields, so --preset paper with them is the paper-style protocol without cloning)")
+    p.add_argument("--with-disturbances", action="store_true",
+                   help="also train the default preset (or the one given) with the same seeds under a wind, and a "
+                        "wind + current, drawn per episode (wind 0..6 U_des, current 0..0.3 U_des, any direction; "
+                        "not in the paper) and compare them with the calm-trained agents and LOS-PD on the default "
+                        "disturbance grid (DIR/disturbances, a report section); two more trainings per seed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     add_vessel(p, "kcs, the paper's ship")
     add_threads(p, "default: 1 with one seed (single-ship trainings are latency bound, ~2x faster on one core); "

@@ -14,9 +14,11 @@ from maritime_jax.sim.vessel_io import is_vessel_file
 
 def _command(args, presets, seeds) -> str:
     flags = [f"--out {args.out}", f"--seeds {seeds}"] + [f"--preset {p}" for p in presets]
-    flags += [f for f, on in (("--quick", args.quick), ("--overwrite", args.overwrite), ("--quiet", args.quiet)) if on]
+    flags += [f for f, on in (("--quick", args.quick), ("--overwrite", args.overwrite), ("--quiet", args.quiet),
+                                         ("--with-disturbances", args.with_disturbances)) if on]
     flags += [f"--expert-run {d}" for d in args.expert_run] + [f"--ablation-run {d}" for d in args.ablation_run]
     flags += [f"--vessel {args.vessel}"] if args.vessel else []
+    flags += [f"--algo {args.algo}"] if args.algo != "ddpg" else []
     return "maritime-jax reproduce " + " ".join(flags)
 
 
@@ -47,7 +49,8 @@ def cli_reproduce(args) -> int:
         devices = host.select_devices()
 
     ctx = common.Context(out_dir=args.out, quick=args.quick, progress=not args.quiet, presets=presets, seeds=seeds,
-                         devices=devices, vessel=vessel)
+                         devices=devices, vessel=vessel, algo=args.algo,
+                         with_disturbances=args.with_disturbances)
     try:
         common.assign_runs(ctx, "expert", args.expert_run)
         common.assign_runs(ctx, "ablation", args.ablation_run)

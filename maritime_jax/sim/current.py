@@ -11,7 +11,7 @@ the linear-velocity-independent parametrisation of C_RB). Only the kinematics se
   ``v_c = V_c sin(beta_c - psi)``; the wind force and the course over ground use it.
 
 A current is passed around as ``None`` (none: the calm-water code, not one extra operation) or the
-triple ``(V_c, cos beta_c, sin beta_c)`` from :func:`terms`. See ``docs/current.md``.
+triple ``(V_c, cos beta_c, sin beta_c)`` from :func:`terms`. See ``docs/physics.md, "Ocean current"``.
 """
 
 from __future__ import annotations

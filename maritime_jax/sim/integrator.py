@@ -8,7 +8,7 @@ earth-frame position, heading, actual rudder angle (rad). Input: commanded rudde
 clipped to the vessel's ``max_rudder``. Wind: speed ``V_w`` (in U) and the direction it blows towards (rad, from the
 earth x-axis). Current (keyword arguments ``current_speed``, ``current_dir``): speed ``V_c`` (U)
 and the direction it flows towards; with a current ``u, v`` are relative to the water and the
-position moves with the current on top (:mod:`maritime_jax.sim.current`, ``docs/current.md``). A
+position moves with the current on top (:mod:`maritime_jax.sim.current`, ``docs/physics.md, "Ocean current"``). A
 concrete zero current (the default) runs the calm-water code unchanged.
 
 Integration (:func:`step`): the rate-limited first-order rudder lag has a closed-form solution over a

@@ -11,7 +11,7 @@ The rudder is an ordinary ODE state, ``delta_dot = clip((delta_c - delta)/T_R, -
 seven states are integrated together by scipy ``solve_ivp`` (DOP853, rtol 1e-10, atol 1e-12 by
 default), restarted at every step with ``delta_c`` held. Units are the model's non-dimensional ones.
 
-A uniform current (``current_speed`` V_c, ``current_dir`` beta_c, towards; ``docs/current.md``):
+A uniform current (``current_speed`` V_c, ``current_dir`` beta_c, towards; ``docs/physics.md, "Ocean current"``):
 ``u, v`` are relative to the water, the wind acts on the ground velocity
 ``(u + V_c cos(beta_c - psi), v + V_c sin(beta_c - psi))`` and the position rate adds
 ``V_c (cos, sin) beta_c``; hull, propeller, rudder and Coriolis terms are unchanged.

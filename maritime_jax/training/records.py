@@ -91,6 +91,26 @@ class CompileTiming:
         return {"compile_s": round(self.seconds, 3), "compile_cache": self.cache.record()}
 
 
+def success_stats(cols) -> dict:
+    """Success rates of an episode log (``cols``: ``success``, ``expert`` and ``episode`` per episode).
+
+    Rates over the last 500 episodes, all, the expert's and the learner's episodes (``None`` if it has
+    none), and the episode id of the learner's first success (``None`` if it never succeeded).
+    """
+    import numpy as np
+
+    succ = np.asarray(cols["success"])
+    expert = np.asarray(cols["expert"]) > 0
+    won = (~expert) & (succ > 0)
+    return {
+        "success_rate_last_500": float(succ[-500:].mean()) if len(succ) else 0.0,
+        "success_rate_all": float(succ.mean()) if len(succ) else 0.0,
+        "success_rate_expert": float(succ[expert].mean()) if expert.any() else None,
+        "success_rate_learner": float(succ[~expert].mean()) if (~expert).any() else None,
+        "first_learner_success_episode": int(np.asarray(cols["episode"])[won][0]) if won.any() else None,
+    }
+
+
 @contextlib.contextmanager
 def timed_compile():
     """Time the block (tracing, lowering, compiling or loading from the persistent cache)."""

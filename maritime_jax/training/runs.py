@@ -220,8 +220,6 @@ def _postfix(cols) -> dict:
 def summarise(config: TrainConfig, ts: TrainState, cols, wall_s: float, timing: records.CompileTiming,
               preset: str | None = None) -> dict:
     """``summary.json``: counts, times, success rates, the preset, the compile cache's events, the machine."""
-    succ = cols["success"]
-    expert = cols["expert"] > 0
     run_s = max(wall_s - timing.seconds, 1e-9)
     named = {} if preset is None else {"preset": preset,
                                        "differs_from_preset": config_mod.differs_from_preset(config, preset)}
@@ -235,12 +233,7 @@ def summarise(config: TrainConfig, ts: TrainState, cols, wall_s: float, timing: 
         "run_s": round(wall_s - timing.seconds, 3),
         "env_steps_per_s": round(int(ts.env_steps) / run_s, 1),
         "updates_per_s": round(int(ts.agent.updates) / run_s, 1),
-        "success_rate_last_500": float(succ[-500:].mean()) if len(succ) else 0.0,
-        "success_rate_all": float(succ.mean()) if len(succ) else 0.0,
-        "success_rate_expert": float(succ[expert].mean()) if expert.any() else None,
-        "success_rate_learner": float(succ[~expert].mean()) if (~expert).any() else None,
-        "first_learner_success_episode": (int(cols["episode"][(~expert) & (succ > 0)][0])
-                                          if ((~expert) & (succ > 0)).any() else None),
+        **records.success_stats(cols),
         "seed": config.seed,
         "num_envs": config.num_envs,
         "host": host.machine_info(),

@@ -870,13 +870,11 @@ def build_summary(base, seeds, grid, members, cols, counters, evals, eval_paths,
 
     rows = []
     for m, c, ev in zip(members, cols, evals):
-        succ = c["success"]
         rows.append({
             "member": m.index, "seed": m.seed, "values": {k: _fmt(v) if isinstance(v, tuple) else v
                                                           for k, v in m.values.items()},
             "label": m.label,
-            "success_rate_last_500": float(succ[-500:].mean()) if len(succ) else 0.0,
-            "success_rate_all": float(succ.mean()) if len(succ) else 0.0,
+            **records.success_stats(c),
             "episodes": int(len(c["episode"])),
             **{k: counters[m.index][k] for k in ("env_steps", "updates")},
             "eval": {r["path"]: {"d_rmse": r["d_rmse"], "reached_fraction": r["waypoints_reached_fraction"],

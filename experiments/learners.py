@@ -1,0 +1,139 @@
+"""Does the expert fast-track every learner? DDPG, TD3 and SAC × {expert, no expert} × {ours, paper-style}.
+
+Input: ``maritime-jax sweep`` directories trained with ``--set algo=ddpg,td3,sac`` (one compiled group
+per learner), one per preset and expert setting, evaluated on the Fig. 7 paths (the commands are in
+``docs/results.md``). For every (preset, learner, expert) cell: success over all episodes and over the
+last 500, the episode of the first learner success, d_RMSE on each evaluation path, RL against
+LOS-PD under the same tracking protocol (PD is deterministic: one number per path), and the
+group's training time. Spreads are across seeds (mean ± std); the count of seeds reaching ≥ 95 %
+over the last 500 episodes is given beside them.
+
+``python -m experiments.learners --sweep DIR [--sweep DIR ...] --out DIR`` writes ``results.json``
+and ``table.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import numpy as np
+
+from maritime_jax import files
+
+TARGET = 0.95
+
+
+def _ms(values) -> dict:
+    x = np.asarray([v for v in values if v is not None], np.float64)
+    return {"mean": float(x.mean()) if x.size else None, "std": float(x.std(ddof=1)) if x.size > 1 else 0.0,
+            "n": int(x.size), "of": len(values)}
+
+
+def pd_d_rmse(paths, vessel: str, kp: float = 4.0, kd: float = 2.0, lookahead: float = 2.0) -> dict[str, float]:
+    """LOS-PD d_RMSE per path (the expert's gains; the authors' K_p 4, K_d 2, Δ 2 L by default), under
+    the sweep's evaluation protocol."""
+    from maritime_jax.control.controllers import pd_controller
+    from maritime_jax.control.guidance import LOSParams
+    from maritime_jax.sim import get_vessel
+    from maritime_jax.tasks import tracking
+
+    ship = get_vessel(vessel)
+    fn, p = pd_controller(ship.max_rudder, LOSParams(kp=kp, kd=kd, lookahead=lookahead))
+    res = tracking.run_cases(fn, p, tracking.make_cases(list(paths)), ship)
+    return {path: float(d) for path, d in zip(paths, np.asarray(res.d_rmse))}
+
+
+def cells(summary: dict) -> list[dict]:
+    """One entry per (algo, pd_episodes) of a sweep summary: per-seed statistics and the group's times."""
+    rows = summary["member_results"]
+    preset = summary.get("preset") or "-"
+    groups = {tuple(g["members"]): g for g in summary["groups"]}
+    out = {}
+    for r in rows:
+        c = r["config"]
+        out.setdefault((c["algo"], c["pd_episodes"]), []).append(r)
+    result = []
+    for (algo, pd_eps), rs in out.items():
+        g = next(g for ms, g in groups.items() if rs[0]["member"] in ms)
+        result.append({
+            "preset": preset, "algo": algo, "pd_episodes": pd_eps, "expert": pd_eps > 0, "seeds": [r["seed"] for r in rs],
+            "success_all": _ms([r["success_rate_all"] for r in rs]),
+            "success_last_500": _ms([r["success_rate_last_500"] for r in rs]),
+            "seeds_ge_95": int(sum(r["success_rate_last_500"] >= TARGET for r in rs)),
+            "first_learner_success_episode": _ms([r.get("first_learner_success_episode") for r in rs]),
+            "d_rmse": {p: _ms([r["eval"][p]["d_rmse"] for r in rs]) for p in summary["eval_paths"]},
+            "completed": {p: int(sum(bool(r["eval"][p]["completed"]) for r in rs)) for p in summary["eval_paths"]},
+            "per_seed_d_rmse": {p: [r["eval"][p]["d_rmse"] for r in rs] for p in summary["eval_paths"]},
+            "group_members": len(g["members"]), "group_run_s": g["run_s"], "group_compile_s": g["compile_s"],
+        })
+    return result
+
+
+def run(sweeps: list[str], out: str) -> dict:
+    from maritime_jax.training import sweep
+
+    entries, paths, meta = [], None, []
+    for d in sweeps:
+        s = files.read_json(os.path.join(d, sweep.SUMMARY_FILE), "sweep summary")
+        paths = paths or tuple(s["eval_paths"])
+        base = s["base_config"]
+        vessel, gains = base["vessel"], {k: base[k] for k in ("kp", "kd", "lookahead")}
+        if tuple(s["eval_paths"]) != paths:
+            raise ValueError(f"{d}: evaluation paths {s['eval_paths']} differ from {list(paths)}")
+        for e in cells(s):
+            entries.append({**e, "sweep": d})
+        meta.append({"sweep": d, "wall_s": s["wall_s"], "load_average_end": s["host"].get("load_average"),
+                     "host": {k: s["host"].get(k) for k in ("date", "processor", "cpu_count", "jax")}})
+    pd = pd_d_rmse(paths, vessel, **gains) if paths else {}
+    for e in entries:
+        e["beats_pd_seeds"] = {p: int(sum(v < pd[p] for v in e["per_seed_d_rmse"][p])) for p in paths}
+    result = {"paths": list(paths), "pd_d_rmse": pd, "pd_gains": gains, "cells": entries, "sweeps": meta,
+              "vessel": vessel}
+    os.makedirs(out, exist_ok=True)
+    files.write_json(os.path.join(out, "results.json"), result)
+    files.write_atomic(os.path.join(out, "table.md"), table(result) + "\n")
+    return result
+
+
+def _cell(st: dict, digits: int) -> str:
+    if st["mean"] is None:
+        return "never"
+    text = f"{st['mean']:.{digits}f}" + (f" ± {st['std']:.{digits}f}" if st["n"] > 1 else "")
+    return text + (f" ({st['n']} of {st['of']})" if st["n"] < st["of"] else "")
+
+
+ORDER = {"default": 0, "paper": 1}
+
+
+def table(result: dict) -> str:
+    paths = result["paths"]
+    head = ["preset", "learner", "expert", "seeds", "success, all", "success, last 500", "seeds ≥ 95 %",
+            "first learner success (episode)", *[f"d_RMSE {p} (L)" for p in paths], "seeds better than PD",
+            "group wall s (members)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    key = lambda e: (ORDER.get(e["preset"], 9), not e["expert"], ("ddpg", "td3", "sac").index(e["algo"]))
+    for e in sorted(result["cells"], key=key):
+        n = len(e["seeds"])
+        beats = ", ".join(f"{e['beats_pd_seeds'][p]}" for p in paths)
+        lines.append("| " + " | ".join([
+            e["preset"], e["algo"].upper(), "yes" if e["expert"] else "no", str(n), _cell(e["success_all"], 3),
+            _cell(e["success_last_500"], 3), f"{e['seeds_ge_95']}/{n}", _cell(e["first_learner_success_episode"], 0),
+            *[_cell(e["d_rmse"][p], 3) for p in paths], f"{beats} of {n}",
+            f"{e['group_run_s'] + e['group_compile_s']:.0f} ({e['group_members']})"]) + " |")
+    pd = result["pd_d_rmse"]
+    lines.append("| LOS-PD | - | - | - | - | - | - | - | " + " | ".join(f"{pd[p]:.3f}" for p in paths) + " | - | - |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sweep", action="append", required=True, metavar="DIR", help="a sweep directory (repeatable)")
+    ap.add_argument("--out", required=True, metavar="DIR")
+    args = ap.parse_args(argv)
+    print(table(run(args.sweep, args.out)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
