@@ -44,20 +44,25 @@ def pd_d_rmse(paths, vessel: str, kp: float = 4.0, kd: float = 2.0, lookahead: f
     return {path: float(d) for path, d in zip(paths, np.asarray(res.d_rmse))}
 
 
+GAINS = ("kp", "kd", "lookahead")
+
+
 def cells(summary: dict) -> list[dict]:
-    """One entry per (algo, pd_episodes) of a sweep summary: per-seed statistics and the group's times."""
+    """One entry per (algo, pd_episodes, other swept values) of a sweep summary: per-seed statistics,
+    the expert's gains and the compiled group's times."""
     rows = summary["member_results"]
     preset = summary.get("preset") or "-"
-    groups = {tuple(g["members"]): g for g in summary["groups"]}
     out = {}
     for r in rows:
         c = r["config"]
-        out.setdefault((c["algo"], c["pd_episodes"]), []).append(r)
+        other = tuple(sorted((k, v) for k, v in r["values"].items() if k not in ("algo", "pd_episodes")))
+        out.setdefault((c["algo"], c["pd_episodes"], other), []).append(r)
     result = []
-    for (algo, pd_eps), rs in out.items():
-        g = next(g for ms, g in groups.items() if rs[0]["member"] in ms)
+    for (algo, pd_eps, other), rs in out.items():
+        g = next(g for g in summary["groups"] if rs[0]["member"] in g["members"])
         result.append({
-            "preset": preset, "algo": algo, "pd_episodes": pd_eps, "expert": pd_eps > 0, "seeds": [r["seed"] for r in rs],
+            "preset": preset, "algo": algo, "pd_episodes": pd_eps, "expert": pd_eps > 0, "values": dict(other),
+            "gains": {k: rs[0]["config"][k] for k in GAINS}, "seeds": [r["seed"] for r in rs],
             "success_all": _ms([r["success_rate_all"] for r in rs]),
             "success_last_500": _ms([r["success_rate_last_500"] for r in rs]),
             "seeds_ge_95": int(sum(r["success_rate_last_500"] >= TARGET for r in rs)),
@@ -70,26 +75,33 @@ def cells(summary: dict) -> list[dict]:
     return result
 
 
+def _gains_key(g: dict) -> str:
+    return "/".join(f"{g[k]:g}" for k in GAINS)
+
+
 def run(sweeps: list[str], out: str) -> dict:
     from maritime_jax.training import sweep
 
-    entries, paths, meta = [], None, []
+    entries, paths, meta, vessel = [], None, [], None
     for d in sweeps:
         s = files.read_json(os.path.join(d, sweep.SUMMARY_FILE), "sweep summary")
         paths = paths or tuple(s["eval_paths"])
-        base = s["base_config"]
-        vessel, gains = base["vessel"], {k: base[k] for k in ("kp", "kd", "lookahead")}
         if tuple(s["eval_paths"]) != paths:
             raise ValueError(f"{d}: evaluation paths {s['eval_paths']} differ from {list(paths)}")
-        for e in cells(s):
-            entries.append({**e, "sweep": d})
+        if vessel not in (None, s["base_config"]["vessel"]):
+            raise ValueError(f"{d}: vessel {s['base_config']['vessel']!r} differs from {vessel!r}")
+        vessel = s["base_config"]["vessel"]
+        entries += [{**e, "sweep": d} for e in cells(s)]
         meta.append({"sweep": d, "wall_s": s["wall_s"], "load_average_end": s["host"].get("load_average"),
                      "host": {k: s["host"].get(k) for k in ("date", "processor", "cpu_count", "jax")}})
-    pd = pd_d_rmse(paths, vessel, **gains) if paths else {}
+    pd = {}
     for e in entries:
-        e["beats_pd_seeds"] = {p: int(sum(v < pd[p] for v in e["per_seed_d_rmse"][p])) for p in paths}
-    result = {"paths": list(paths), "pd_d_rmse": pd, "pd_gains": gains, "cells": entries, "sweeps": meta,
-              "vessel": vessel}
+        key = _gains_key(e["gains"])
+        if paths and key not in pd:
+            pd[key] = pd_d_rmse(paths, vessel, **e["gains"])
+        e["pd_gains"] = key
+        e["beats_pd_seeds"] = {p: int(sum(v < pd[key][p] for v in e["per_seed_d_rmse"][p])) for p in paths}
+    result = {"paths": list(paths), "pd_d_rmse": pd, "cells": entries, "sweeps": meta, "vessel": vessel}
     os.makedirs(out, exist_ok=True)
     files.write_json(os.path.join(out, "results.json"), result)
     files.write_atomic(os.path.join(out, "table.md"), table(result) + "\n")
@@ -108,21 +120,25 @@ ORDER = {"default": 0, "paper": 1}
 
 def table(result: dict) -> str:
     paths = result["paths"]
-    head = ["preset", "learner", "expert", "seeds", "success, all", "success, last 500", "seeds ≥ 95 %",
+    swept = sorted({k for e in result["cells"] for k in e["values"]})
+    head = ["preset", "learner", "expert", *swept, "seeds", "success, all", "success, last 500", "seeds ≥ 95 %",
             "first learner success (episode)", *[f"d_RMSE {p} (L)" for p in paths], "seeds better than PD",
             "group wall s (members)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    key = lambda e: (ORDER.get(e["preset"], 9), not e["expert"], ("ddpg", "td3", "sac").index(e["algo"]))
+    key = lambda e: (ORDER.get(e["preset"], 9), not e["expert"], ("ddpg", "td3", "sac").index(e["algo"]),
+                     sorted(e["values"].items()))
     for e in sorted(result["cells"], key=key):
         n = len(e["seeds"])
         beats = ", ".join(f"{e['beats_pd_seeds'][p]}" for p in paths)
         lines.append("| " + " | ".join([
-            e["preset"], e["algo"].upper(), "yes" if e["expert"] else "no", str(n), _cell(e["success_all"], 3),
+            e["preset"], e["algo"].upper(), "yes" if e["expert"] else "no",
+            *[f"{e['values'].get(k, '-')}" for k in swept], str(n), _cell(e["success_all"], 3),
             _cell(e["success_last_500"], 3), f"{e['seeds_ge_95']}/{n}", _cell(e["first_learner_success_episode"], 0),
             *[_cell(e["d_rmse"][p], 3) for p in paths], f"{beats} of {n}",
             f"{e['group_run_s'] + e['group_compile_s']:.0f} ({e['group_members']})"]) + " |")
-    pd = result["pd_d_rmse"]
-    lines.append("| LOS-PD | - | - | - | - | - | - | - | " + " | ".join(f"{pd[p]:.3f}" for p in paths) + " | - | - |")
+    for key, pd in result["pd_d_rmse"].items():
+        lines.append(f"| LOS-PD (K_p/K_d/Δ {key}) | - | - | " + "- | " * (len(swept) + 5)
+                     + " | ".join(f"{pd[p]:.3f}" for p in paths) + " | - | - |")
     return "\n".join(lines)
 
 

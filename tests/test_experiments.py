@@ -415,7 +415,7 @@ def test_cli_reproduce_sets_up_cores_before_jax_starts(tmp_path, flags):
         assert got == {"affinity": cores, "devices": cores, "ctx_devices": cores}
 
 
-def test_reproduce_with_disturbances_trains_both_conditions_and_compares_them(tmp_path):
+def test_reproduce_with_disturbances_trains_both_conditions_and_compares_them(tiny):  # last: adds to tiny's dir
     """--with-disturbances: two more trainings (their configs draw per-episode disturbances), every agent
     and PD on the grid; PD's Table 3 case equals the single-case tracking evaluation."""
     from experiments import disturbance_training as dt
@@ -423,14 +423,11 @@ def test_reproduce_with_disturbances_trains_both_conditions_and_compares_them(tm
     from maritime_jax.tasks import tracking
     from maritime_jax.tasks.disturbance_grid import Grid
 
-    out = str(tmp_path / "out")
-    grid = Grid(cases=(("straight", 3.0, -1.5708, 0.0, 0.0),), paths=("straight",), wind_speeds=(0.0, 4.0),
-                wind_dirs=(0.7854,), current_speeds=(0.2,), current_dirs=(1.5708,))
-    ctx = common.Context(out_dir=out, progress=False, presets=("default",), overrides=TINY, ablation_episodes=10,
-                         calm_paths=("straight",), wind_cases=TABLE3_WIND_CASES[:1], random_goal_episodes=2,
-                         rl_jitter_copies=0, with_disturbances=True, disturbance_grid=grid)
-    res = reproduce.run_all(ctx, command="test")
-    x = res["experiments"]["disturbance_training"]
+    out, res, ctx = tiny  # its calm-trained default-preset run is the "calm" agent
+    ctx.disturbance_grid = Grid(cases=(("straight", 3.0, -1.5708, 0.0, 0.0),), paths=("straight",),
+                                wind_speeds=(0.0, 4.0), wind_dirs=(0.7854,), current_speeds=(0.2,),
+                                current_dirs=(1.5708,))
+    x = dt.run(ctx)
     assert x["preset"] == "default" and x["seeds"] == 1 and list(x["agents"]) == ["calm", "wind", "wind_current"]
     for label, ranges in dt.CONDITIONS.items():
         with open(os.path.join(out, "default", f"sweep_{label}", "config.json")) as f:
@@ -445,6 +442,11 @@ def test_reproduce_with_disturbances_trains_both_conditions_and_compares_them(tm
     fn, p = pd_controller(KCS.max_rudder)
     alone = tracking.run_cases(fn, p, tracking.make_cases(["straight"], [(3.0, -1.5708)]), KCS)
     assert x["pd"]["table3"]["d_rmse"]["mean"] == pytest.approx(float(alone.d_rmse[0]), rel=1e-6, abs=1e-7)
-    text = open(os.path.join(out, "report.md"), encoding="utf-8").read()
-    assert "### Training under randomised disturbances" in text and "RL (random wind + current)" in text
-    assert any("Randomised-disturbance training" in line for line in reproduce._headline(res))
+    assert x["agents"]["calm"]["train_success_last_500"]["mean"] == pytest.approx(
+        ctx.training_record("default", "expert")["summary"]["success_rate_last_500"])
+    text = dt.report(x)
+    assert text.startswith("### Training under randomised disturbances") and "RL (random wind + current)" in text
+    with_dist = {**res, "experiments": {**res["experiments"], "disturbance_training": x}}
+    assert sum("Randomised-disturbance training" in line for line in reproduce._headline(with_dist)) == 1
+    assert not any("Randomised-disturbance" in line for line in reproduce._headline(res))
+    assert "### Training under randomised disturbances" in reproduce.render_report(with_dist)

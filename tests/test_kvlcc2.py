@@ -8,6 +8,8 @@ stepped at dt = 0.01 (L/U0), and also at the environment's 0.3, both with the de
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 
 import jax.numpy as jnp
@@ -16,7 +18,7 @@ import pytest
 from scipy.optimize import brentq
 
 import manoeuvre_metrics as mm
-from maritime_jax import sim
+from maritime_jax import cli, sim
 from maritime_jax.sim import mmg
 from maritime_jax.sim.reference import Reference
 from maritime_jax.sim.vessels.kvlcc2 import self_propulsion_revolutions
@@ -132,6 +134,7 @@ def test_finite_and_accurate_in_the_envelope_corners():
 RUNS = mm.manoeuvres(V.max_rudder)
 
 
+@functools.cache
 def _reference(dt):
     return {k: mm.metrics(k, *mm.reference_run(REF, first, angle, dt, int(20 / dt))) for k, (first, angle) in RUNS.items()}
 
@@ -181,3 +184,19 @@ def test_default_substeps_meet_the_criteria_with_margin(manoeuvre_pair):
     tc = max(abs(got[k][m] / ref[k][m] - 1) for k in RUNS if k[0] == "turn" for m in ref[k])
     zz = max(abs(got[k][i] - ref[k][i]) for k in RUNS if k[0] == "zigzag" for i in (0, 1))
     assert 100 * tc <= 0.5 / 5 and zz <= 0.5 / 5, (100 * tc, zz)
+
+
+@pytest.mark.parametrize("argv, key", [(["--test", "turning", "--rudder", "35"], ("turn", +1)),
+                                       (["--test", "zigzag", "--angle", "10"], ("zigzag", 10, +1))],
+                         ids=["turning35", "zigzag10"])
+def test_cli_maneuver_on_kvlcc2_matches_the_float64_reference(capsys, tmp_path, argv, key):
+    """`maritime-jax maneuver --vessel kvlcc2` (starboard = positive rudder first) against DOP853 at dt 0.01."""
+    assert cli.main(["maneuver", "--vessel", "kvlcc2", *argv, "--out", str(tmp_path)]) == 0
+    rec = json.loads((tmp_path / "maneuver.json").read_text())
+    ref = _reference(0.01)[key]
+    assert rec["vessel"] == "kvlcc2" and "kvlcc2" in capsys.readouterr().out.lower()
+    if key[0] == "turn":
+        for field, name in (("advance", "advance"), ("transfer", "transfer"), ("tactical_diameter", "tactical")):
+            assert rec[field] == pytest.approx(ref[name], rel=5e-3), field
+    else:
+        assert abs(rec["overshoot_1_deg"] - ref[0]) <= 0.5 and abs(rec["overshoot_2_deg"] - ref[1]) <= 0.5

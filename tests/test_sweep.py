@@ -403,20 +403,23 @@ def test_cli_sweep_resume_of_corrupt_files_is_one_line(uninterrupted, tmp_path, 
 
 
 def test_learners_table_aggregates_a_sweep_per_learner_and_expert_setting(uninterrupted, tmp_path):
-    """experiments/learners.py: one cell per (algo, pd_episodes), statistics over that cell's members."""
+    """experiments/learners.py: one cell per (algo, pd_episodes, swept values), statistics over its members."""
     from experiments import learners
 
     r, d = uninterrupted
     res = learners.run([d], str(tmp_path / "t"))
     rows = r.summary["member_results"]
-    (cell,) = res["cells"]
-    assert (cell["algo"], cell["pd_episodes"], cell["expert"]) == ("ddpg", TINY["pd_episodes"], True)
-    assert sorted(cell["seeds"]) == sorted(m["seed"] for m in rows)
-    assert cell["success_last_500"]["mean"] == pytest.approx(np.mean([m["success_rate_last_500"] for m in rows]))
-    assert cell["seeds_ge_95"] == sum(m["success_rate_last_500"] >= 0.95 for m in rows)
-    firsts = [m["first_learner_success_episode"] for m in rows]
-    assert cell["first_learner_success_episode"]["n"] == sum(f is not None for f in firsts)
-    g = r.summary["groups"][0]
-    assert (cell["group_run_s"], cell["group_members"]) == (g["run_s"], len(g["members"]))
+    assert len(res["cells"]) == len(GRID["expert_noise_std"])
+    for cell in res["cells"]:
+        mine = [m for m in rows if m["values"]["expert_noise_std"] == cell["values"]["expert_noise_std"]]
+        assert (cell["algo"], cell["pd_episodes"], cell["expert"]) == ("ddpg", TINY["pd_episodes"], True)
+        assert sorted(cell["seeds"]) == sorted(m["seed"] for m in mine) and len(mine) == SEEDS
+        assert cell["success_last_500"]["mean"] == pytest.approx(np.mean([m["success_rate_last_500"] for m in mine]))
+        assert cell["seeds_ge_95"] == sum(m["success_rate_last_500"] >= 0.95 for m in mine)
+        firsts = [m["first_learner_success_episode"] for m in mine]
+        assert cell["first_learner_success_episode"]["n"] == sum(f is not None for f in firsts)
+        assert cell["gains"] == {"kp": 4.0, "kd": 2.0, "lookahead": 2.0}
+        g = r.summary["groups"][0]
+        assert (cell["group_run_s"], cell["group_members"]) == (g["run_s"], len(g["members"]))
     text = (tmp_path / "t" / "table.md").read_text()
-    assert "| - | DDPG | yes | 4 |" in text  # a library sweep without a preset
+    assert text.count("| - | DDPG | yes |") == 2  # a library sweep has no preset; one row per noise value
