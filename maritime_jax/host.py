@@ -92,15 +92,16 @@ def _cpu_busy_ticks() -> dict[int, int]:
     return out
 
 
-def idlest_cores(cores, k: int, sample_s: float = 0.1) -> list[int]:
+def idlest_cores(cores, k: int, sample_s: float = 0.1, ticks=_cpu_busy_ticks) -> list[int]:
     """The ``k`` of ``cores`` that were least busy over the next ``sample_s`` seconds (Linux
-    ``/proc/stat``; elsewhere the first ``k``), so that concurrent one-thread runs take different cores."""
+    ``/proc/stat``; elsewhere the first ``k``), so that concurrent one-thread runs take different cores.
+    ``ticks() -> {cpu: busy jiffies}`` is the sampler (replaceable for tests)."""
     cores = sorted(cores)
-    before = _cpu_busy_ticks()
+    before = ticks()
     if not before:
         return cores[:k]
     time.sleep(sample_s)
-    after = _cpu_busy_ticks()
+    after = ticks()
     busy = {c: after.get(c, 0) - before.get(c, 0) for c in cores}
     return sorted(sorted(cores, key=lambda c: (busy[c], c))[:k])
 

@@ -13,7 +13,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
@@ -455,24 +454,20 @@ def test_host_configure_runs_before_jax_starts(tmp_path):
     assert n == 1
 
 
-@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2 or not os.path.exists("/proc/stat"), reason="needs 2 cores")
-def test_one_thread_runs_take_the_idle_core(tmp_path):
-    """Two one-thread runs side by side must not share a core: configure(threads=1) keeps the idlest."""
+def test_one_thread_runs_take_the_idlest_core(tmp_path):
+    """configure(threads=1) keeps the core that was least busy over the sample (two one-core runs side by
+    side must not share core 0); the selection is checked on a scripted sampler, the wiring in a subprocess."""
     from maritime_jax import host
 
+    samples = iter([{0: 100, 1: 50, 2: 70, 3: 10}, {0: 190, 1: 52, 2: 71, 3: 60}])  # busy: 90, 2, 1, 50
+    assert host.idlest_cores([3, 2, 1, 0], 2, sample_s=0.0, ticks=lambda: next(samples)) == [1, 2]
+    assert host.idlest_cores([0, 1], 1, sample_s=0.0, ticks=dict) == [0]  # no /proc/stat: the first
+    assert host.idlest_cores([0, 1], 2, sample_s=0.0) == [0, 1]
     cores = sorted(os.sched_getaffinity(0))
-    busy = subprocess.Popen([sys.executable, "-c", "import os, time\nos.sched_setaffinity(0, {%d})\n"
-                             "t = time.time()\nwhile time.time() - t < 20: pass" % cores[0]])
-    try:
-        time.sleep(0.3)
-        assert host.idlest_cores(cores, 1) != [cores[0]]
-        code = ("import json, os; from maritime_jax import host; host.configure(threads=1); "
-                "print(json.dumps(sorted(os.sched_getaffinity(0))))")
-        env = {k: v for k, v in os.environ.items() if k != "MARITIME_JAX_NO_HOST_SETUP"}
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
-                             cwd=tmp_path).stdout
-        got = json.loads(out.strip().splitlines()[-1])
-        assert len(got) == 1 and got[0] != cores[0]
-    finally:
-        busy.kill()
-    assert host.idlest_cores(cores, len(cores)) == cores
+    code = ("import json, os; from maritime_jax import host; host.idlest_cores = lambda c, k: sorted(c)[-k:]; "
+            "done = host.configure(threads=1); print(json.dumps([done['threads'], sorted(os.sched_getaffinity(0))]))")
+    env = {k: v for k, v in os.environ.items() if k != "MARITIME_JAX_NO_HOST_SETUP"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                         cwd=tmp_path).stdout
+    threads, got = json.loads(out.strip().splitlines()[-1])
+    assert got == [cores[-1]] and threads == (1 if len(cores) > 1 else None)

@@ -415,27 +415,29 @@ def test_cli_reproduce_sets_up_cores_before_jax_starts(tmp_path, flags):
         assert got == {"affinity": cores, "devices": cores, "ctx_devices": cores}
 
 
-def test_reproduce_with_disturbances_trains_both_conditions_and_compares_them(tiny):  # last: adds to tiny's dir
-    """--with-disturbances: two more trainings (their configs draw per-episode disturbances), every agent
-    and PD on the grid; PD's Table 3 case equals the single-case tracking evaluation."""
+def test_reproduce_with_disturbances_trains_and_compares(tiny, monkeypatch):  # last: adds to tiny's dir
+    """--with-disturbances: a randomised training per condition (its config draws per-episode wind and
+    current), every agent and PD on the grid; PD's Table 3 case equals the single-case tracking evaluation.
+    One condition (wind + current, the one with both kinds of draw) keeps the compile time down."""
     from experiments import disturbance_training as dt
     from maritime_jax.control.controllers import pd_controller
     from maritime_jax.tasks import tracking
     from maritime_jax.tasks.disturbance_grid import Grid
 
     out, res, ctx = tiny  # its calm-trained default-preset run is the "calm" agent
+    monkeypatch.setattr(dt, "CONDITIONS", {"wind_current": dt.CONDITIONS["wind_current"]})
     ctx.disturbance_grid = Grid(cases=(("straight", 3.0, -1.5708, 0.0, 0.0),), paths=("straight",),
                                 wind_speeds=(0.0, 4.0), wind_dirs=(0.7854,), current_speeds=(0.2,),
                                 current_dirs=(1.5708,))
     x = dt.run(ctx)
-    assert x["preset"] == "default" and x["seeds"] == 1 and list(x["agents"]) == ["calm", "wind", "wind_current"]
+    assert x["preset"] == "default" and x["seeds"] == 1 and list(x["agents"]) == ["calm", "wind_current"]
     for label, ranges in dt.CONDITIONS.items():
         with open(os.path.join(out, "default", f"sweep_{label}", "config.json")) as f:
             base = json.load(f)["base"]
         for k, v in ranges.items():
             assert base[k] == pytest.approx(list(v)), k
         assert (base["episodes"], base["pd_episodes"]) == (TINY["episodes"], TINY["pd_episodes"])
-        assert ("current_speed_range" in ranges) == (base["current_speed_range"] is not None)
+        assert base["current_speed_range"] == pytest.approx([0.0, 0.3]) and base["wind_speed_range"][1] == 6.0
     for e in x["agents"].values():
         assert open(os.path.join(out, e["heatmap"]), "rb").read(8) == PNG
         assert e["table3"]["d_rmse"]["n"] == 1 and 0 <= e["grid"]["success"]["mean"] <= 1
