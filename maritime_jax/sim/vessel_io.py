@@ -17,6 +17,7 @@ import json
 import math
 import os
 
+from maritime_jax import files
 from maritime_jax.sim.vessel import HULL_FORMS, Vessel, field_info
 from maritime_jax.sim.vessels.kcs import KCS, KCS_SOURCES
 from maritime_jax.sim.vessels.kvlcc2 import KVLCC2, KVLCC2_SOURCES
@@ -135,10 +136,11 @@ def _field_value(name, entry, unit, fail) -> float:
             fail(f"field {name!r} has no 'value'")
         entry = entry["value"]
     if isinstance(entry, bool) or not isinstance(entry, (int, float)):
-        fail(f"field {name!r} must be a number, got {entry!r}")
-    if not math.isfinite(entry):
-        fail(f"field {name!r} must be finite, got {entry!r}")
-    return float(entry)
+        fail(f"field {name!r} must be a number, got {str(entry)[:40]!r}")
+    try:
+        return float(files.finite_number(entry, f"field {name!r}"))
+    except ValueError:
+        fail(f"field {name!r} must be finite, got {str(entry)[:40]}")
 
 
 def validate_vessel(vessel: Vessel) -> None:

@@ -28,6 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
+from maritime_jax import files
 from maritime_jax.tasks import tracking
 from maritime_jax.tasks.paths import PATH_NAMES
 
@@ -67,9 +68,13 @@ def _numbers(value, where: str) -> tuple:
         raise ValueError(f"{where} must be a non-empty list of numbers")
     out = []
     for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or abs(v) > 1e300:
+        try:
+            x = files.finite_number(v, where)
+        except ValueError:
+            raise ValueError(f"{where} must hold finite numbers, got {repr(v)[:40]}") from None
+        if abs(x) > 1e300:
             raise ValueError(f"{where} must hold finite numbers, got {repr(v)[:40]}")
-        out.append(float(v))
+        out.append(x)
     return tuple(out)
 
 
