@@ -15,8 +15,14 @@ import pytest
 
 from maritime_jax import host
 
-_CACHE = tempfile.mkdtemp(prefix="maritime-jax-test-cache-")
-atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+# pytest-xdist workers inherit the controller's environment: they share its cache directory, and
+# only the process that made the directory removes it.
+_SHARED = "MARITIME_JAX_TEST_SESSION_CACHE"
+_CACHE = os.environ.get(_SHARED) if os.environ.get("PYTEST_XDIST_WORKER") else None
+if not _CACHE:
+    _CACHE = tempfile.mkdtemp(prefix="maritime-jax-test-cache-")
+    os.environ[_SHARED] = _CACHE
+    atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 os.environ[host.COMPILE_CACHE_ENV] = _CACHE
 host.setup_compile_cache()
 
