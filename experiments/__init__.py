@@ -9,7 +9,12 @@
 - :mod:`experiments.reproduce`: all of the above, ``results.json`` and ``report.md``
   (``maritime-jax reproduce --out DIR [--quick]``).
 
-Every module has ``run(ctx) -> dict``, ``report(result) -> str`` (a markdown section) and ``main()``
+Beside them: :mod:`experiments.learners` (DDPG/TD3/SAC table from sweeps), :mod:`experiments.disturbances`
+and :mod:`experiments.disturbance_training` (randomised wind and current); shared pieces:
+:mod:`experiments.common` (the run context), :mod:`experiments.published` (the paper's numbers and the
+preset deviations), :mod:`experiments.stats`, :mod:`experiments.tables`, :mod:`experiments.figures`.
+
+Every figure/table module has ``run(ctx) -> dict``, ``report(result) -> str`` (a markdown section) and ``main()``
 (``python -m experiments.<module> --out DIR [--quick] [--run TRAINED_RUN]``). The expert-seeded
 training is done once per :class:`~experiments.common.Context` and shared by the evaluations.
 """

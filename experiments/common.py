@@ -1,4 +1,8 @@
-"""Shared machinery of the experiments: the paper's numbers, the run context, evaluation and tables.
+"""The run context of the experiments: output directory, trained populations, cached evaluations.
+
+The paper's numbers are in :mod:`experiments.published`, statistics and number formatting in
+:mod:`experiments.stats`, the RL-vs-PD tables in :mod:`experiments.tables`, figure helpers in
+:mod:`experiments.figures`.
 
 :class:`Context` holds the output directory, the presets compared, the seeds per preset and the trained
 populations: each preset's expert-seeded training and its no-expert ablation (``DIR/<preset>/...``)
@@ -21,173 +25,10 @@ import numpy as np
 
 from maritime_jax import files
 from maritime_jax.training import records
-
-# ============================================================================= the paper's numbers
-
-PAPER_CALM_RL: dict[str, float] = {
-    # Figs. 3-4: DDPG trained with the PD expert, calm water, d_RMSE in L.
-    "eight-bottom-first": 0.3549,
-    "eight-top-first": 0.3817,
-    "ellipse-port": 0.3975,
-    "ellipse-starboard": 0.3602,
-    "cardioid-port": 0.4287,
-    "cardioid-starboard": 0.5053,
-    "sine": 1.0294,  # the authors' sine is unpublished: ours is a stand-in, indicative only
-    "astroid-starboard": 1.3002,  # the paper says "astroid"; Table 3 uses the starboard one
-}
-PAPER_CALM_NOTES = {
-    "sine": "the authors' sine is unpublished; ours is a stand-in (indicative only)",
-    "astroid-starboard": "paper's 'astroid' (direction not stated; taken as starboard, as in Table 3)",
-    "straight": "no calm-water number in the paper",
-    "astroid-port": "no calm-water number in the paper",
-}
-PAPER_WIND_RL: list[dict] = [
-    # Table 3 (Fig. 5 values in brackets where they differ); V_w in U_des, beta_w rad (towards).
-    {"case": 1, "path": "straight", "wind_speed": 3.0, "wind_dir": -math.pi / 2, "d_rmse": 0.1254, "fig5": 0.1154},
-    {"case": 2, "path": "eight-bottom-first", "wind_speed": 6.0, "wind_dir": math.pi / 4, "d_rmse": 0.6196,
-     "fig5": 0.7512},
-    {"case": 3, "path": "ellipse-port", "wind_speed": 6.0, "wind_dir": 0.0, "d_rmse": 0.6123, "fig5": None},
-    {"case": 4, "path": "cardioid-starboard", "wind_speed": 3.0, "wind_dir": 0.0, "d_rmse": 0.4906, "fig5": None},
-    {"case": 5, "path": "sine", "wind_speed": 3.0, "wind_dir": -math.pi / 4, "d_rmse": 1.0542, "fig5": None},
-    {"case": 6, "path": "astroid-starboard", "wind_speed": 3.0, "wind_dir": 0.0, "d_rmse": 1.2831, "fig5": None},
-]
-PAPER_FIG7: dict[str, dict[str, float]] = {
-    "eight-bottom-first": {"rl": 0.3549, "pd": 0.4189},
-    "ellipse-starboard": {"rl": 0.3602, "pd": 0.3723},
-    "cardioid-starboard": {"rl": 0.4910, "pd": 0.4927},
-}
-PAPER_ABLATION = ("without PD-expert episodes the agent never reaches a destination in 5000 episodes "
-                  "and its loss collapses to 0 (paper §5, Fig. 6)")
-PAPER_FIG2 = ("the paper gives Fig. 2 as curves only (no numbers): returns rise once the learner takes over "
-              "after the 2000 expert episodes and stay high")
-
-QUICK_ABLATION_EPISODES = 1000
-QUICK_NOTE = (f"--quick trains one seed per preset: the expert-seeded agent with the full paper protocol (5000 "
-              f"episodes, 2000 expert, seed 65220; every evaluation depends on it) but each preset's no-expert "
-              f"ablation stopped after about {QUICK_ABLATION_EPISODES} of its 5000 episodes (the run stays "
-              f"resumable: `maritime-jax train --resume --out DIR/PRESET/train_ablation --preset PRESET "
-              f"--pd-episodes 0` completes it); every evaluation (all calm paths, all six wind cases, Fig. 7, 200 "
-              f"random destinations) is run in full")
-# ============================================================================= presets and deviations
-
-DEVIATIONS: dict[str, dict[str, str]] = {
-    # One entry per field whose default (preset "default") differs from the paper (preset "paper").
-    "bc_weight": {
-        "why": "an expert-cloning term -mean Q + bc_weight * mean((pi(s) - a_expert)^2) in the actor loss, with the "
-               "expert's command stored for every visited state (DAgger-style labels): it keeps the actor near "
-               "the expert where the critic is still wrong",
-        "effect": "the term that makes the expert-seeded agent robust over seeds: on the paper's DDPG (clean expert, "
-                  "Huber) it takes the seeds at >= 95 % success from 4/6 to 6/6 and eight-bottom-first d_RMSE from "
-                  "0.834 ± 0.769 to 0.377 ± 0.022 L; removed from ours: 5/6 seeds, 0.398 ± 0.144 L",
-    },
-    "expert_noise_std": {
-        "why": "the expert flies its command plus Gaussian noise (DART), so its episodes visit and label the "
-               "recoveries from off-line states that waypoint tracking meets; stored labels stay clean",
-        "effect": "alone on the paper's DDPG it costs seeds (2/6 against 4/6 at >= 95 %; eight 0.640 ± 0.294 "
-                  "against 0.834 ± 0.769 L); with cloning it tightens tracking: eight 0.309 ± 0.016 against "
-                  "0.378 ± 0.028 L (6/6 seeds both)",
-    },
-    "critic_loss": {
-        "why": "TF-Agents' DDPG default is the Huber loss (delta 1); the squared TD error is DDPG's own loss "
-               "and was steadier on the +100 sparse reward",
-        "effect": "matters only without cloning: on the paper's DDPG, MSE keeps 4/6 seeds but tracks better (eight "
-                  "0.415 ± 0.063 against 0.834 ± 0.769 L); in ours, Huber instead of MSE: 6/6 seeds, eight "
-                  "0.316 ± 0.018 against 0.309 ± 0.016 L",
-    },
-}
-DEVIATIONS_COMBINED = ("preset paper: 4/6 seeds at >= 95 % success over the last 500 episodes (0.803 ± 0.399), eight "
-                       "0.834 ± 0.769 L; preset default: 6/6 (1.000 ± 0.000), eight 0.309 ± 0.016 L. An earlier 16-seed "
-                       "sweep: 10/16 against 16/16, eight 0.72 ± 0.78 against 0.311 ± 0.016 L")
-DEVIATIONS_COMMAND = ("maritime-jax sweep --seeds 6 --set bc_weight=0,30 --set expert_noise_std=0,0.3 "
-                      "--set critic_loss=huber,mse --out DIR")
-"""The factorial sweep (48 members, benchmarks/results/deviations_factorial.json) that measured each deviation
-alone and together."""
-AMBIGUITIES: dict[str, str] = {
-    # Same in both presets: where the paper's table, text and its authors' code disagree or are silent.
-    "noise_episodes": "Table 1 says 11000 learner episodes of noise decay; the authors' code used 9000. Both presets "
-                      "follow the table (not measured)",
-    "random_episodes": "not in Table 1: the authors' loop stored one random-policy episode first; both presets do",
-    "episode_end_update": "the authors' loop made one extra update at the end of every episode; ours makes the same "
-                          "number but pays them every 16 blocks of 10 steps (one schedule for every member of a "
-                          "sweep), so they land up to 159 steps later",
-    "update_every": "one update per 10 env steps, counted over all ships; updates start once the buffer holds a batch",
-    "lr_decay_steps": "decay per 40000 gradient updates, smooth (TF's ExponentialDecay default), not staircase",
-    "bc_q_filter": "off in both presets; it only acts with bc_weight > 0",
-    "substeps": "numerics, not the algorithm: RK4 with 2 sub-steps per 0.3 step and the exact rudder lag match the "
-                "float64 reference within 0.005 % on the turning circles (the paper does not name its integrator)",
-    "observations": "not stated in the paper: the networks see the fixed-scaled [e/4, chi_e/pi, d/25, 2.5 r]",
-    "evaluation": "the authors' evaluation ended an episode at a missed waypoint (500-step cap); ours advances past "
-                  "it and counts it, so every d_RMSE covers the whole path",
-}
-
-
-def preset_description(name: str) -> str:
-    from maritime_jax.training.config import PRESETS
-
-    return PRESETS[name].description
-
-
-def deviation_rows() -> list[dict]:
-    """One row per field where the default preset differs from the paper preset, values from the presets."""
-    from maritime_jax.training.config import differs_from_preset, preset_config
-
-    paper = preset_config("paper").to_dict()
-    ours = differs_from_preset(preset_config("default"), "paper")
-    rows = [{"field": f, "paper": paper[f], "ours": v, **DEVIATIONS.get(f, {"why": "(undocumented)", "effect": "-"})}
-            for f, v in ours.items()]
-    return rows + [{"field": "all three together", "paper": "preset paper", "ours": "preset default", "why": "-",
-                    "effect": DEVIATIONS_COMBINED}]
-
-
-def deviations_markdown(rows: list[dict]) -> str:
-    """The deviations table and the fields that are the same in both presets but ambiguous in the paper."""
-    table = md_table(["field", "paper (preset paper)", "ours (preset default)", "why", "measured effect"],
-                     [[f"`{r['field']}`" if r["field"] in DEVIATIONS else r["field"], f"{r['paper']}", f"{r['ours']}",
-                       r["why"], r["effect"]] for r in rows])
-    from maritime_jax.training.config import FIELDS
-
-    notes = "\n".join(f"- `{f}`: {t}." if f in FIELDS else f"- {f}: {t}." for f, t in AMBIGUITIES.items())
-    return (table + f"\n\nMeasured with `{DEVIATIONS_COMMAND}` (all 8 combinations x 6 seeds, 65220-65225, full "
-            "protocol; seeds at >= 95 % success over the last 500 episodes; d_RMSE on eight-bottom-first, mean ± std "
-            "in L; table in docs/deviations.md). Every other field is the paper's in both presets; where the "
-            "paper's table, its text and its authors' code disagree or are silent, both presets do this:\n\n" + notes)
+from experiments import published, stats
 
 
 RANDOM_GOAL_SEED = 20240626  # evaluation destinations: a key unrelated to the training seed
-
-# ============================================================================= small helpers
-
-
-def verdict(ours: float, paper: float | None) -> str:
-    """Plain-words comparison of our d_RMSE with the paper's (lower is better)."""
-    if paper is None or ours is None or not math.isfinite(ours):
-        return "-"
-    if ours <= paper:
-        return "meets/beats paper"
-    ratio = ours / paper
-    if ratio <= 1.10:
-        return f"misses by {100 * (ratio - 1):.0f}% (within 10%)"
-    return f"**misses** ({ratio:.2f}x paper)"
-
-
-def fmt(x, digits: int = 4) -> str:
-    if x is None:
-        return "-"
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    if isinstance(x, float) and not math.isfinite(x):
-        return "nan"
-    return f"{float(x):.{digits}f}"
-
-
-def md_table(header: list[str], rows: list[list[Any]]) -> str:
-    """A GitHub-markdown table (cells already strings or formatted with :func:`fmt`)."""
-    cell = lambda v: v if isinstance(v, str) else fmt(v)  # noqa: E731
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 def source_revision() -> dict:
@@ -217,9 +58,6 @@ def say(msg: str) -> None:
     print(msg, flush=True)
 
 
-# ============================================================================= output directory
-
-
 OutDirError = records.RecordError
 """``--out`` cannot be used (not empty without --overwrite, or not a directory)."""
 
@@ -242,9 +80,6 @@ def check_out_dir(out: str, overwrite: bool, keep: tuple[str, ...] = ()) -> None
     Raises :class:`OutDirError` before touching anything (:func:`maritime_jax.training.records.prepare_dir`).
     """
     records.prepare_dir(out, OWN_ENTRIES, overwrite=overwrite, keep=keep, hint="pass --overwrite to replace its results")
-
-
-# ============================================================================= trained populations
 
 
 WHICH = ("expert", "ablation")
@@ -286,49 +121,6 @@ def actor_apply_for(config):
     shape = {k: getattr(config, k) for k in ("algo", "actor_hidden", "critic_obs_hidden", "critic_action_hidden",
                                              "critic_joint_hidden") if hasattr(config, k)}
     return member_actor_apply(TrainConfig(**shape))
-
-
-def stat(values) -> dict:
-    """Mean, std (ddof 1), median, quartiles, min, max and n of a list of numbers (NaN-safe)."""
-    x = np.asarray([np.nan if v is None else v for v in values], float)
-    ok = x[np.isfinite(x)]
-    if not len(ok):
-        return {"n": int(len(x)), "mean": None, "std": None, "median": None, "q1": None, "q3": None, "min": None,
-                "max": None, "values": x.tolist()}
-    return {"n": int(len(x)), "mean": float(ok.mean()), "std": float(ok.std(ddof=1)) if len(ok) > 1 else 0.0,
-            "median": float(np.median(ok)), "q1": float(np.percentile(ok, 25)), "q3": float(np.percentile(ok, 75)),
-            "min": float(ok.min()), "max": float(ok.max()), "values": x.tolist()}
-
-
-def stat_cell(st: dict | None, digits: int = 4) -> str:
-    """One seed: the number; several: ``mean ± std``."""
-    if not st or st["mean"] is None:
-        return "-"
-    if st["n"] == 1:
-        return fmt(st["mean"], digits)
-    d = max(digits - 1, 2) if digits else 0
-    missing = sum(v is None or not math.isfinite(v) for v in st["values"])
-    return f"{st['mean']:.{d}f} ± {st['std']:.{d}f}" + (f" ({st['n'] - missing} of {st['n']})" if missing else "")
-
-
-def seed_range(seeds) -> str:
-    """``1 (65220)`` or ``16 (65220..65235)``."""
-    return f"{len(seeds)} ({seeds[0]})" if len(seeds) == 1 else f"{len(seeds)} ({seeds[0]}..{seeds[-1]})"
-
-
-def seeds_at(st: dict, target: float = 0.95) -> int:
-    """Members whose value is at least ``target`` (the success count of the seed tables)."""
-    return int(sum(v is not None and v >= target for v in st["values"]))
-
-
-def median_member(values) -> int:
-    """Index of the member at the median of ``values`` (lower median; the member plotted for a population)."""
-    x = np.asarray(values, float)
-    x = np.where(np.isfinite(x), x, np.inf)
-    return int(np.argsort(x, kind="stable")[(len(x) - 1) // 2])
-
-
-# ============================================================================= the context
 
 
 @dataclass
@@ -387,7 +179,7 @@ class Context:
         if self.wind_cases is None:
             self.wind_cases = tuple(TABLE3_WIND_CASES)
         if self.ablation_episodes is None and self.quick:
-            self.ablation_episodes = QUICK_ABLATION_EPISODES
+            self.ablation_episodes = published.QUICK_ABLATION_EPISODES
 
     # ----------------------------------------------------------------------- paths
 
@@ -516,7 +308,7 @@ class Context:
         keys = ("success_all", "success_learner", "success_last_500", "first_learner_success_episode",
                 "critic_loss_last100", "episodes")
         return {**pop.record, "preset": preset, "which": which, "seeds": [c.seed for c in pop.configs],
-                "stats": {k: stat([ph[k] for ph in phases]) for k in keys}}
+                "stats": {k: stats.stat([ph[k] for ph in phases]) for k in keys}}
 
     def ship(self, spec: str | None = None):
         """The :class:`~maritime_jax.sim.Vessel` of ``spec`` (default: this context's vessel)."""
@@ -528,7 +320,7 @@ class Context:
 
     def case_list(self) -> list[tuple[str, tuple[float, float]]]:
         """Every evaluation case: the calm paths (plus Fig. 7's), then the wind cases."""
-        calm = list(self.calm_paths) + [p for p in PAPER_FIG7 if p not in self.calm_paths]
+        calm = list(self.calm_paths) + [p for p in published.PAPER_FIG7 if p not in self.calm_paths]
         return [(p, (0.0, 0.0)) for p in calm] + [(p, (float(w[0]), float(w[1]))) for p, w in self.wind_cases]
 
     def _cases(self):
@@ -642,7 +434,7 @@ class Context:
         for p in self.presets:
             e = self.rl_evaluation(p)
             recs = e["records"][c]
-            m = median_member([r["d_rmse"] for r in recs])
+            m = stats.median_member([r["d_rmse"] for r in recs])
             one = jax.tree_util.tree_map(lambda a, m=m: a[m:m + 1], e["results"][c])
             out["rl"][p] = {"records": recs, "member": m, "track": ev.case_track(singles[c], one, 0),
                             "rl_jitter": e["rl_jitter"][c], "seeds": [cf.seed for cf in self.population(p).configs]}
@@ -683,155 +475,7 @@ CELL_NOTE = ("RL cells: with one seed per preset, the d_RMSE (and, in brackets, 
              "(mean) d_RMSE with the paper's number.")
 
 
-def jitter_cell(j: dict | None) -> str:
-    """``min-max`` of the RL d_RMSE under parameter jitter, for a table cell."""
-    if not j:
-        return "-"
-    return f"{j['d_rmse_min']:.3f}-{j['d_rmse_max']:.3f}"
-
-
-def short_record(rec: dict) -> dict:
-    """The metrics of an evaluation record worth keeping in results.json."""
-    keys = ("d_rmse", "waypoints_reached", "waypoints_missed", "waypoints_total", "waypoints_reached_fraction",
-            "completed", "steps", "time_limit", "max_abs_e")
-    return {k: rec[k] for k in keys}
-
-
-PRESET_COLORS = {"paper": "tab:blue", "default": "tab:red"}
 """Plot colour of each preset's RL (others: matplotlib's cycle)."""
-
-
-def preset_color(preset: str, i: int = 0) -> str:
-    return PRESET_COLORS.get(preset, f"C{(i + 2) % 10}")
-
-
-def seeds_note(k: int) -> str:
-    return "one seed" if k == 1 else f"median member of {k} seeds"
-
-
-def rl_pd_panel(case: dict, title: str, wind_speed: float = 0.0, wind_dir: float = 0.0):
-    """A :class:`~maritime_jax.viz.plots.Panel`: each preset's RL track (its median member) and LOS-PD."""
-    from maritime_jax.viz.plots import Panel, TrackLine
-
-    tracks = []
-    for i, (p, rl) in enumerate(case["rl"].items()):
-        k = len(rl["records"])
-        tracks.append(TrackLine(rl["track"]["position"], rl["track"]["psi"],
-                                label=f"RL, preset {p}" + ("" if k == 1 else f" (median of {k} seeds)"),
-                                d_rmse=rl["records"][rl["member"]]["d_rmse"], color=preset_color(p, i),
-                                linestyle="-" if i == 0 else "--", beam=case["beam"]))
-    tracks.append(TrackLine(case["pd_track"]["position"], case["pd_track"]["psi"], label="LOS-PD",
-                            d_rmse=case["pd"]["d_rmse"], color="tab:green", linestyle="-.", beam=case["beam"]))
-    return Panel(case["waypoints"], tracks, title=title, wind_speed=wind_speed, wind_dir=wind_dir)
-
-
-def rl_stats(records: list[dict], pd: dict, paper_rl: float | None, jitter: dict | None = None) -> dict:
-    """One preset's RL on one case over its members: d_RMSE statistics, completeness, verdicts."""
-    d = stat([r["d_rmse"] for r in records])
-    complete = sum(r["waypoints_missed"] == 0 and r["completed"] for r in records)
-    return {"d_rmse": d, "reached_fraction": stat([r["waypoints_reached_fraction"] for r in records]),
-            "complete_seeds": int(complete), "seeds": len(records),
-            "record": short_record(records[0]) if len(records) == 1 else None, "rl_jitter": jitter,
-            "rl_vs_paper": verdict(d["mean"], paper_rl), "rl_minus_pd": d["mean"] - pd["d_rmse"],
-            "beats_pd_seeds": int(sum(r["d_rmse"] < pd["d_rmse"] for r in records))}
-
-
-def rl_pd_row(case: dict, paper_rl: float | None) -> dict:
-    """The RL (per preset) and PD columns shared by the calm and wind tables for one :meth:`Context.lookup`."""
-    pd = case["pd"]
-    return {"pd": short_record(pd), "paper_rl": paper_rl,
-            "presets": {p: rl_stats(rl["records"], pd, paper_rl, rl["rl_jitter"]) for p, rl in case["rl"].items()}}
-
-
-def rl_cell(x: dict) -> str:
-    """A preset's RL d_RMSE: one seed with its jittered range, or mean ± std over seeds."""
-    if x["seeds"] == 1:
-        j = jitter_cell(x["rl_jitter"])
-        return fmt(x["d_rmse"]["mean"]) + ("" if j == "-" else f" ({j})")
-    return stat_cell(x["d_rmse"])
-
-
-def wp_cell(x: dict) -> str:
-    """Waypoints reached (one seed) or the seeds that completed the path."""
-    if x["record"] is not None:
-        return f"{x['record']['waypoints_reached']}/{x['record']['waypoints_total']}"
-    return f"{x['complete_seeds']}/{x['seeds']} seeds complete"
-
-
-def rl_pd_header(presets) -> list[str]:
-    """Column names of :func:`rl_pd_cells` for ``presets``."""
-    return ([f"RL {p}" for p in presets] + ["our PD"] + [f"RL {p} wp" for p in presets] + ["PD wp"]
-            + [f"RL {p} vs paper" for p in presets] + ["best here"])
-
-
-def rl_pd_cells(row: dict) -> list[str]:
-    """Report cells of a :func:`rl_pd_row` row: RL per preset, PD, waypoints, verdicts, the best controller."""
-    xs, pd = row["presets"], row["pd"]
-    best = min([(x["d_rmse"]["mean"], f"RL {p}") for p, x in xs.items()] + [(pd["d_rmse"], "PD")])[1]
-    return ([rl_cell(x) for x in xs.values()] + [fmt(pd["d_rmse"])] + [wp_cell(x) for x in xs.values()]
-            + [f"{pd['waypoints_reached']}/{pd['waypoints_total']}"] + [x["rl_vs_paper"] for x in xs.values()]
-            + [best])
-
-
-def rl_pd_summary(rows: list[dict], unit: str, label: str) -> dict:
-    """Per preset: counts and means over rows of :func:`rl_pd_row`, keyed for results.json.
-
-    ``unit`` names the rows (``paths`` / ``cases``); ``rl_incomplete`` lists the rows' ``label`` where a
-    seed missed a waypoint; the means are over the rows with a paper number.
-    """
-    with_paper = [r for r in rows if r["paper_rl"] is not None]
-    mean = (lambda xs: float(np.mean(xs)) if with_paper else None)  # noqa: E731
-    out = {f"{unit}_with_paper_number": len(with_paper), "mean_paper_rl": mean([r["paper_rl"] for r in with_paper]),
-           "mean_pd": mean([r["pd"]["d_rmse"] for r in with_paper]),
-           "pd_incomplete": [r[label] for r in rows if r["pd"]["waypoints_missed"] > 0 or not r["pd"]["completed"]],
-           "presets": {}}
-    for p in (rows[0]["presets"] if rows else {}):
-        xs = [(r, r["presets"][p]) for r in rows]
-        out["presets"][p] = {
-            "rl_meets_paper": sum(x["d_rmse"]["mean"] <= r["paper_rl"] for r, x in xs if r["paper_rl"] is not None),
-            "rl_beats_pd": sum(x["d_rmse"]["mean"] < r["pd"]["d_rmse"] for r, x in xs),
-            "mean_rl": mean([x["d_rmse"]["mean"] for r, x in xs if r["paper_rl"] is not None]),
-            "rl_max_jitter_spread_rel": max((x["rl_jitter"]["spread_rel"] for _, x in xs if x["rl_jitter"]),
-                                            default=None),
-            "rl_incomplete": [r[label] for r, x in xs if x["complete_seeds"] < x["seeds"]],
-        }
-    return out
-
-
-def summary_sentence(s: dict, unit: str, what: str = "on", n_rows: int | None = None) -> str:
-    """Plain words for :func:`rl_pd_summary`: per preset, meets-paper count, mean d_RMSE, beats-PD count."""
-    parts = []
-    for p, x in s["presets"].items():
-        parts.append(f"preset {p}: RL meets or beats the paper {what} {x['rl_meets_paper']} of "
-                     f"{s[f'{unit}_with_paper_number']} {unit} with a paper number (mean d_RMSE "
-                     f"{fmt(x['mean_rl'])}), beats our PD {what} {x['rl_beats_pd']} of {n_rows}"
-                     + (f"; incomplete (a waypoint missed) {what} {', '.join(map(str, x['rl_incomplete']))}"
-                        if x["rl_incomplete"] else ""))
-    return ("; ".join(parts) + f". Paper mean {fmt(s['mean_paper_rl'])}, our PD {fmt(s['mean_pd'])}"
-            + (f"; PD missed waypoints {what} {', '.join(map(str, s['pd_incomplete']))}" if s["pd_incomplete"] else "")
-            + ".")
-
-
-def save_panels(ctx, name: str, panels: list, per_case_files: list[str], overview_file: str, ncols: int,
-                suptitle: str) -> list[str]:
-    """One PNG per panel and an overview of all of them under ``ctx.path(name)``; relative paths, overview first."""
-    from maritime_jax.viz.plots import save_track_panels
-
-    plots = []
-    for panel, fname in zip(panels, per_case_files):
-        f = ctx.path(name, fname)
-        save_track_panels(f, [panel], ncols=1, panel_size=(6.0, 5.5))
-        plots.append(ctx.rel(f))
-    overview = ctx.path(name, overview_file)
-    save_track_panels(overview, panels, ncols=min(ncols, len(panels)), suptitle=suptitle)
-    return [ctx.rel(overview)] + plots
-
-
-def slug(text: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in text)
-
-
-# ============================================================================= standalone main
 
 
 def assign_runs(ctx: Context, which: str, dirs) -> None:
@@ -873,7 +517,7 @@ def standalone_main(name: str, run: Callable, report: Callable, doc: str, argv=N
 
     p = argparse.ArgumentParser(prog=f"python -m experiments.{name}", description=doc.strip().splitlines()[0])
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (must be empty)")
-    p.add_argument("--quick", action="store_true", help=QUICK_NOTE)
+    p.add_argument("--quick", action="store_true", help=published.QUICK_NOTE)
     p.add_argument("--preset", action="append", choices=list(PRESETS), default=None,
                    help="preset to train and compare (repeatable; default all)")
     p.add_argument("--run", metavar="DIR", action="append", default=[],

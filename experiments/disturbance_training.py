@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from experiments import common, disturbances
+from maritime_jax.training import records
 
 NAME = "disturbance_training"
 
@@ -61,7 +62,7 @@ def run(ctx: common.Context) -> dict:
     preset = preset_of(ctx)
     calm = ctx.population(preset, "expert")
     agents = {"calm": disturbances.Agents(calm.actor_apply, calm.params,
-                                          [float(c["success"][-500:].mean()) for c in calm.cols], {},
+                                          [records.success_stats(c)["success_rate_last_500"] for c in calm.cols], {},
                                           calm.record["run_dir"])}
     for label in CONDITIONS:
         agents[label] = _train(ctx, preset, label)

@@ -22,6 +22,7 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
+from experiments.stats import stat
 from maritime_jax import files
 
 LABELS = {"calm": "calm water", "wind": "random wind", "wind_current": "random wind + current"}
@@ -44,11 +45,6 @@ def load_sweep(sweep_dir: str):
     return apply, jax.device_put(params), rows
 
 
-def _ms(x) -> dict:
-    x = np.asarray(x, np.float64)
-    return {"mean": float(x.mean()), "std": float(x.std(ddof=1)) if x.size > 1 else 0.0, "n": int(x.size)}
-
-
 def block_stats(metrics: dict, cells: dict, pd: dict | None = None) -> dict:
     """Per block (Table 3 cases, wind, current; both paths pooled): per-seed means, then mean ± std."""
     blocks = {"table3": np.asarray(cells["cases"]),
@@ -60,9 +56,9 @@ def block_stats(metrics: dict, cells: dict, pd: dict | None = None) -> dict:
         idx = np.unique(idx)
         per_seed = {k: np.atleast_2d(metrics[k])[:, idx].mean(axis=1)
                     for k in ("success", "reached_fraction", "d_rmse")}
-        entry = {k: _ms(v) for k, v in per_seed.items()}
+        entry = {k: stat(v) for k, v in per_seed.items()}
         if pd is not None:  # fraction of cases with a lower d_RMSE than PD, per seed
-            entry["beats_pd"] = _ms((np.atleast_2d(metrics["d_rmse"])[:, idx] < pd["d_rmse"][idx]).mean(axis=1))
+            entry["beats_pd"] = stat((np.atleast_2d(metrics["d_rmse"])[:, idx] < pd["d_rmse"][idx]).mean(axis=1))
         out[name] = entry
     return out
 
@@ -98,24 +94,26 @@ def evaluate(agents: dict[str, Agents], out: str, vessel=None, grid=None) -> dic
 
     vessel = KCS if vessel is None else vessel
     os.makedirs(out, exist_ok=True)
-    grid = dg.default_grid() if grid is None else grid
+    default = dg.default_grid()
+    grid = default if grid is None else grid
     conds, cells = dg.conditions(grid)
     fn, p = pd_controller(vessel.max_rudder)
     pd = dg.run(fn, p, conds, vessel)
-    result = {"grid": "default" if grid == dg.default_grid() else dataclasses.asdict(grid), "cases": len(conds), "pd": block_stats(pd, cells), "agents": {},
+    result = {"grid": "default" if grid == default else dataclasses.asdict(grid), "cases": len(conds),
+              "pd": block_stats(pd, cells), "agents": {},
               "table3_cases": [list(conds[i]) for i in cells["cases"]]}
     for label, a in agents.items():
         m = dg.run(rl_controller(a.apply, vessel.max_rudder), a.params, conds, vessel, batched=True)
         entry = block_stats(m, cells, pd)
-        entry.update(sweep=a.source, train_success_last_500=_ms(a.train_success), config=a.config,
-                     table3_per_case_d_rmse=[_ms(np.atleast_2d(m["d_rmse"])[:, i]) for i in cells["cases"]])
+        entry.update(sweep=a.source, train_success_last_500=stat(a.train_success), config=a.config,
+                     table3_per_case_d_rmse=[stat(np.atleast_2d(m["d_rmse"])[:, i]) for i in cells["cases"]])
         entry["heatmap"] = os.path.join(out, f"grid_{label}.png")
         result["agents"][label] = entry
         save_grid_heatmap(entry["heatmap"], grid, cells, {"RL": m, "LOS-PD": pd},
                           title=f"d_RMSE (L): RL trained in {LABELS.get(label, label)} (mean of "
                                 f"{len(a.train_success)} seeds; \u00d7: a seed missed a waypoint) vs LOS-PD")
     result["table3_pd_per_case_d_rmse"] = [float(pd["d_rmse"][i]) for i in cells["cases"]]
-    files.write_atomic(os.path.join(out, "results.json"), json.dumps(result, indent=2))
+    files.write_json(os.path.join(out, "results.json"), result)
     files.write_atomic(os.path.join(out, "table.md"), table(result) + "\n\n" + per_case_table(result) + "\n")
     return result
 

@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from experiments import common
+from experiments import common, figures, published, stats, tables
 
 NAME = "fig2_training"
 
@@ -74,9 +74,9 @@ PHASE_ROWS = (
 
 
 def population_stats(cols_list: list[dict]) -> dict:
-    """:func:`phase_stats` of every member and, per quantity, :func:`common.stat` over the members."""
+    """:func:`phase_stats` of every member and, per quantity, :func:`stats.stat` over the members."""
     per = [phase_stats(c) for c in cols_list]
-    return {"members": per, "stats": {k: common.stat([p[k] for p in per]) for k in per[0]}}
+    return {"members": per, "stats": {k: stats.stat([p[k] for p in per]) for k in per[0]}}
 
 
 def learning_curves(ctx: common.Context, which: str, file: str, title: str) -> str:
@@ -86,7 +86,7 @@ def learning_curves(ctx: common.Context, which: str, file: str, title: str) -> s
     for i, p in enumerate(ctx.presets):
         label = f"preset {p}" + (" (no expert)" if which == "ablation" else "")
         groups[label] = ctx.population(p, which).cols
-        colors[label] = common.preset_color(p, i)
+        colors[label] = figures.preset_color(p, i)
     return curves.plot_groups(groups, file, title=title, colors=colors)
 
 
@@ -96,7 +96,7 @@ def run(ctx: common.Context) -> dict:
     presets = {}
     plots = [learning_curves(ctx, "expert", ctx.path(NAME, "learning_curves.png"),
                              f"Fig. 2: {ctx.learner} with {ctx.config(ctx.presets[0], 'expert').pd_episodes} LOS-PD expert "
-                             f"episodes, {common.seeds_note(ctx.seeds)} per preset")]
+                             f"episodes, {tables.seeds_note(ctx.seeds)} per preset")]
     for p in ctx.presets:
         rec = ctx.training_record(p, "expert")
         pop = ctx.population(p, "expert")
@@ -110,24 +110,24 @@ def run(ctx: common.Context) -> dict:
                                                                "critic_loss", "bc_weight", "expert_noise_std",
                                                                "batch_size", "buffer_size")},
                       "phases": st["stats"], "phases_per_seed": st["members"],
-                      "seeds_success_last_500_ge_0.95": common.seeds_at(st["stats"]["success_last_500"])}
-    return {"paper": common.PAPER_FIG2, "presets": presets, "plots": [ctx.rel(p) for p in plots]}
+                      "seeds_success_last_500_ge_0.95": stats.seeds_at(st["stats"]["success_last_500"])}
+    return {"paper": published.PAPER_FIG2, "presets": presets, "plots": [ctx.rel(p) for p in plots]}
 
 
 def report(r: dict) -> str:
     ps = r["presets"]
     k = len(next(iter(ps.values()))["seeds"])
-    rows = [["seeds", *[common.seed_range(x["seeds"]) for x in ps.values()]]]
+    rows = [["seeds", *[stats.seed_range(x["seeds"]) for x in ps.values()]]]
     rows.append(["seeds with success >= 95 % over the last 500 episodes",
                  *[f"{x['seeds_success_last_500_ge_0.95']}/{len(x['seeds'])}" for x in ps.values()]])
     for key, label, digits in PHASE_ROWS:
-        rows.append([label, *[common.stat_cell(x["phases"][key], digits) for x in ps.values()]])
+        rows.append([label, *[stats.stat_cell(x["phases"][key], digits) for x in ps.values()]])
     rows.append(["wall time (compile)", *[f"{x['wall_s']:.1f} s ({x['compile_s']:.1f} s)" for x in ps.values()]])
     plots = ", ".join(f"`{p}`" for p in r["plots"])
     spread = "one seed each" if k == 1 else f"mean ± std over {k} seeds"
     return (f"### Fig. 2: training with the LOS-PD expert, per preset ({spread})\n\n"
             f"Paper: {r['paper']}.\n\n"
-            + common.md_table(["quantity", *[f"preset {p}" for p in ps]], rows) + f"\n\nPlots: {plots}.")
+            + stats.md_table(["quantity", *[f"preset {p}" for p in ps]], rows) + f"\n\nPlots: {plots}.")
 def main(argv=None) -> int:
     return common.standalone_main(NAME, run, report, __doc__, argv)
 

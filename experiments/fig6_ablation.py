@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from experiments import common
+from experiments import common, figures, published, stats, tables
 
 NAME = "fig6_ablation"
 LOSS_ZERO = 1e-3  # "collapsed to 0": mean critic loss of the last 100 episodes below this
@@ -25,7 +25,7 @@ def _claims(abl_members: list[dict]) -> dict:
                               "successes": [m["successes_learner"] for m in abl_members],
                               "first_success_episode": [m["first_learner_success_episode"] for m in abl_members]},
             "loss_collapses": {"seeds": int(sum(collapsed)), "of": len(collapsed), "agrees": all(collapsed),
-                               "critic_loss_last100": common.stat(loss), "threshold": LOSS_ZERO}}
+                               "critic_loss_last100": stats.stat(loss), "threshold": LOSS_ZERO}}
 
 
 def run(ctx: common.Context) -> dict:
@@ -38,28 +38,28 @@ def run(ctx: common.Context) -> dict:
         a_pop, e_pop = ctx.population(p, "ablation"), ctx.population(p, "expert")
         abl, exp = population_stats(a_pop.cols), population_stats(e_pop.cols)
         n = min(len(c["episode"]) for c in a_pop.cols)
-        window = common.stat([float(np.mean(np.asarray(c["success"][:n], float))) for c in e_pop.cols])
+        window = stats.stat([float(np.mean(np.asarray(c["success"][:n], float))) for c in e_pop.cols])
         presets[p] = {
             "ablation_dir": abl_rec["run_dir"], "expert_dir": exp_rec["run_dir"], "seeds": abl_rec["seeds"],
             "ablation_episodes": n, "protocol_episodes": abl_rec["config"]["episodes"],
             "shortened": n < abl_rec["config"]["episodes"], "critic_loss": abl_rec["config"]["critic_loss"],
             "ablation": abl["stats"], "expert_seeded": exp["stats"], "ablation_per_seed": abl["members"],
             "success_first_n_expert_seeded": window,
-            "seeds_success_last_500_ge_0.95": common.seeds_at(abl["stats"]["success_last_500"]),
+            "seeds_success_last_500_ge_0.95": stats.seeds_at(abl["stats"]["success_last_500"]),
             "wall_s": abl_rec["wall_s"], "compile_s": abl_rec["compile_s"],
             "paper_claims": _claims(abl["members"]),
         }
         for which, tag in (("expert", "with expert"), ("ablation", "no expert")):
             groups[f"preset {p}, {tag}"] = ctx.population(p, which).cols
-            colors[f"preset {p}, {tag}"] = common.preset_color(p, i)
+            colors[f"preset {p}, {tag}"] = figures.preset_color(p, i)
             styles[f"preset {p}, {tag}"] = "-" if which == "expert" else "--"
     plots = [learning_curves(ctx, "ablation", ctx.path(NAME, "learning_curves.png"),
-                             f"Fig. 6: {ctx.learner} without the expert (pd_episodes = 0), {common.seeds_note(ctx.seeds)} "
+                             f"Fig. 6: {ctx.learner} without the expert (pd_episodes = 0), {tables.seeds_note(ctx.seeds)} "
                              "per preset")]
     plots.append(curves.plot_groups(groups, ctx.path(NAME, "comparison.png"), colors=colors, linestyles=styles,
                                     panels=curves.GROUP_PANELS[::2],
                                     title="Fig. 6 ablation: success and critic loss with and without the expert"))
-    return {"paper": common.PAPER_ABLATION, "presets": presets, "plots": [ctx.rel(p) for p in plots]}
+    return {"paper": published.PAPER_ABLATION, "presets": presets, "plots": [ctx.rel(p) for p in plots]}
 
 
 ROWS = (("success_all", "success rate, all episodes", 3), ("success_learner", "success rate, learner episodes", 3),
@@ -72,17 +72,17 @@ def report(r: dict) -> str:
     ps = r["presets"]
     header = ["quantity"] + [f"{p}: {tag}" for p in ps for tag in ("no expert", "expert-seeded")]
     pair = lambda f: [c for x in ps.values() for c in f(x)]  # noqa: E731
-    rows = [["seeds", *pair(lambda x: [common.seed_range(x["seeds"])] * 2)],
-            ["episodes", *pair(lambda x: [str(x["ablation_episodes"]), common.stat_cell(x["expert_seeded"]["episodes"], 0)])],
+    rows = [["seeds", *pair(lambda x: [stats.seed_range(x["seeds"])] * 2)],
+            ["episodes", *pair(lambda x: [str(x["ablation_episodes"]), stats.stat_cell(x["expert_seeded"]["episodes"], 0)])],
             ["critic loss function", *pair(lambda x: [x["critic_loss"]] * 2)],
             ["seeds with success >= 95 %, last 500 episodes",
              *pair(lambda x: [f"{x['seeds_success_last_500_ge_0.95']}/{len(x['seeds'])}", "see Fig. 2"])]]
     for key, label, digits in ROWS:
-        rows.append([label, *pair(lambda x: [common.stat_cell(x["ablation"][key], digits),
-                                             common.stat_cell(x["expert_seeded"][key], digits)])])
+        rows.append([label, *pair(lambda x: [stats.stat_cell(x["ablation"][key], digits),
+                                             stats.stat_cell(x["expert_seeded"][key], digits)])])
     rows.append(["success rate over the ablation's episodes",
-                 *pair(lambda x: [common.stat_cell(x["ablation"]["success_all"], 3),
-                                  common.stat_cell(x["success_first_n_expert_seeded"], 3)])])
+                 *pair(lambda x: [stats.stat_cell(x["ablation"]["success_all"], 3),
+                                  stats.stat_cell(x["success_first_n_expert_seeded"], 3)])])
     lines = []
     for p, x in ps.items():
         c1, c2 = x["paper_claims"]["never_reaches"], x["paper_claims"]["loss_collapses"]
@@ -91,17 +91,17 @@ def report(r: dict) -> str:
                         f"**does not agree** on {c1['of'] - c1['seeds']} of {c1['of']} seeds (learner successes "
                         f"{', '.join(map(str, c1['successes']))})")
                      + "; loss collapses to 0: "
-                     + (f"**agrees** (critic loss {common.stat_cell(c2['critic_loss_last100'], 5)} < {LOSS_ZERO:g})"
+                     + (f"**agrees** (critic loss {stats.stat_cell(c2['critic_loss_last100'], 5)} < {LOSS_ZERO:g})"
                         if c2["agrees"] else
                         f"**does not agree** (critic loss of the last 100 episodes "
-                        f"{common.stat_cell(c2['critic_loss_last100'], 4)}; 'collapsed' means < {LOSS_ZERO:g})")
+                        f"{stats.stat_cell(c2['critic_loss_last100'], 4)}; 'collapsed' means < {LOSS_ZERO:g})")
                      + (f"; stopped after {x['ablation_episodes']} of its {x['protocol_episodes']} episodes (--quick; "
                         f"`maritime-jax train --resume --out {x['ablation_dir']} --preset {p} --pd-episodes 0` "
                         "completes it)" if x["shortened"] else "") + ".")
     return ("### Fig. 6: no-expert ablation (pd_episodes = 0), per preset\n\n"
             "Without expert episodes the cloning term and the expert noise are off too, so the presets' ablations "
             "differ only in the critic loss.\n\n"
-            + common.md_table(header, rows) + f"\n\nPaper: {r['paper']}.\n\n" + "\n".join(lines)
+            + stats.md_table(header, rows) + f"\n\nPaper: {r['paper']}.\n\n" + "\n".join(lines)
             + "\n\nPlots: " + ", ".join(f"`{p}`" for p in r["plots"]) + ".")
 
 

@@ -6,26 +6,26 @@ d_RMSE of both under our one protocol, beside the paper's Fig. 7 numbers.
 
 from __future__ import annotations
 
-from experiments import common
+from experiments import common, figures, published, stats, tables
 
 NAME = "fig7_rl_vs_pd"
-FIG7_PATHS = tuple(common.PAPER_FIG7)
+FIG7_PATHS = tuple(published.PAPER_FIG7)
 
 
 def run(ctx: common.Context) -> dict:
     rows, panels, plots = [], [], []
     for path in FIG7_PATHS:
         case = ctx.lookup(path)
-        paper = common.PAPER_FIG7[path]
-        row = common.rl_pd_row(case, paper["rl"])
+        paper = published.PAPER_FIG7[path]
+        row = tables.rl_pd_row(case, paper["rl"])
         for x in row["presets"].values():
             x["pd_minus_rl"] = -x["rl_minus_pd"]
             x["rl_better"] = x["d_rmse"]["mean"] < row["pd"]["d_rmse"]
         rows.append({"path": path, "paper_pd": paper["pd"], "paper_pd_minus_rl": paper["pd"] - paper["rl"],
-                     "pd_vs_paper": common.verdict(row["pd"]["d_rmse"], paper["pd"]), **row})
-        panels.append(common.rl_pd_panel(case, f"Fig. 7: {path}"))
-    plots = common.save_panels(ctx, NAME, panels, [f"{common.slug(r['path'])}.png" for r in rows], "rl_vs_pd.png", 3,
-                               f"Fig. 7: {ctx.learner} per preset ({common.seeds_note(ctx.seeds)}) vs LOS-PD (calm water)")
+                     "pd_vs_paper": stats.verdict(row["pd"]["d_rmse"], paper["pd"]), **row})
+        panels.append(figures.rl_pd_panel(case, f"Fig. 7: {path}"))
+    plots = figures.save_panels(ctx, NAME, panels, [f"{figures.slug(r['path'])}.png" for r in rows], "rl_vs_pd.png", 3,
+                               f"Fig. 7: {ctx.learner} per preset ({tables.seeds_note(ctx.seeds)}) vs LOS-PD (calm water)")
     presets = list(rows[0]["presets"])
     summary = {"paths": len(rows), "paper_rl_better_count": len(rows),
                "presets": {p: {"rl_better_count": sum(r["presets"][p]["rl_better"] for r in rows),
@@ -40,8 +40,8 @@ def report(r: dict) -> str:
     for x in r["paths"]:
         xs = x["presets"]
         best = min([(v["d_rmse"]["mean"], f"RL {p}") for p, v in xs.items()] + [(x["pd"]["d_rmse"], "PD")])[1]
-        rows.append([x["path"], common.fmt(x["paper_rl"]), common.fmt(x["paper_pd"]),
-                     *[common.rl_cell(v) for v in xs.values()], common.fmt(x["pd"]["d_rmse"]),
+        rows.append([x["path"], stats.fmt(x["paper_rl"]), stats.fmt(x["paper_pd"]),
+                     *[tables.rl_cell(v) for v in xs.values()], stats.fmt(x["pd"]["d_rmse"]),
                      *[f"{v['pd_minus_rl']:+.4f}" for v in xs.values()], f"{x['paper_pd_minus_rl']:+.4f}", best])
     s = r["summary"]
     words = []
@@ -52,7 +52,7 @@ def report(r: dict) -> str:
                      + (f"; counted per seed, {v['rl_better_seeds']} of {v['seeds'] * s['paths']}" if v["seeds"] > 1
                         else ""))
     return ("### Fig. 7: RL vs PD (calm water, d_RMSE in L)\n\n"
-            + common.md_table(["path", "paper RL", "paper PD", *[f"RL {p}" for p in presets], "our PD",
+            + stats.md_table(["path", "paper RL", "paper PD", *[f"RL {p}" for p in presets], "our PD",
                                *[f"our PD - RL {p}" for p in presets], "paper PD - RL", "best here"], rows)
             + "\n\n" + "; ".join(words).replace("preset", "Preset", 1)
             + f". Our LOS-PD (same gains as the paper's) is below the paper's PD number on "

@@ -19,15 +19,10 @@ import os
 
 import numpy as np
 
+from experiments import stats
 from maritime_jax import files
 
 TARGET = 0.95
-
-
-def _ms(values) -> dict:
-    x = np.asarray([v for v in values if v is not None], np.float64)
-    return {"mean": float(x.mean()) if x.size else None, "std": float(x.std(ddof=1)) if x.size > 1 else 0.0,
-            "n": int(x.size), "of": len(values)}
 
 
 def pd_d_rmse(paths, vessel: str, kp: float = 4.0, kd: float = 2.0, lookahead: float = 2.0) -> dict[str, float]:
@@ -63,11 +58,11 @@ def cells(summary: dict) -> list[dict]:
         result.append({
             "preset": preset, "algo": algo, "pd_episodes": pd_eps, "expert": pd_eps > 0, "values": dict(other),
             "gains": {k: rs[0]["config"][k] for k in GAINS}, "seeds": [r["seed"] for r in rs],
-            "success_all": _ms([r["success_rate_all"] for r in rs]),
-            "success_last_500": _ms([r["success_rate_last_500"] for r in rs]),
+            "success_all": stats.stat([r["success_rate_all"] for r in rs]),
+            "success_last_500": stats.stat([r["success_rate_last_500"] for r in rs]),
             "seeds_ge_95": int(sum(r["success_rate_last_500"] >= TARGET for r in rs)),
-            "first_learner_success_episode": _ms([r.get("first_learner_success_episode") for r in rs]),
-            "d_rmse": {p: _ms([r["eval"][p]["d_rmse"] for r in rs]) for p in summary["eval_paths"]},
+            "first_learner_success_episode": stats.stat([r.get("first_learner_success_episode") for r in rs]),
+            "d_rmse": {p: stats.stat([r["eval"][p]["d_rmse"] for r in rs]) for p in summary["eval_paths"]},
             "completed": {p: int(sum(bool(r["eval"][p]["completed"]) for r in rs)) for p in summary["eval_paths"]},
             "per_seed_d_rmse": {p: [r["eval"][p]["d_rmse"] for r in rs] for p in summary["eval_paths"]},
             "group_members": len(g["members"]), "group_run_s": g["run_s"], "group_compile_s": g["compile_s"],
@@ -111,8 +106,8 @@ def run(sweeps: list[str], out: str) -> dict:
 def _cell(st: dict, digits: int) -> str:
     if st["mean"] is None:
         return "never"
-    text = f"{st['mean']:.{digits}f}" + (f" ± {st['std']:.{digits}f}" if st["n"] > 1 else "")
-    return text + (f" ({st['n']} of {st['of']})" if st["n"] < st["of"] else "")
+    text = f"{st['mean']:.{digits}f}" + (f" ± {st['std']:.{digits}f}" if st["valid"] > 1 else "")
+    return text + (f" ({st['valid']} of {st['n']})" if st["valid"] < st["n"] else "")
 
 
 ORDER = {"default": 0, "paper": 1}

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments import common
+from experiments import common, stats
 
 NAME = "random_goals"
 
@@ -98,7 +98,7 @@ def evaluate(actor_apply, actor_params, n: int, seed: int, max_steps: int, subst
     return {"rl": per[:k], "pd": per[k]}
 
 
-def stats(o: dict) -> dict:
+def goal_stats(o: dict) -> dict:
     reached, passed, steps = o["reached"], o["passed"], o["steps"]
     radius = np.linalg.norm(o["goal"], axis=-1)
     timeout = ~reached & ~passed
@@ -166,13 +166,13 @@ def run(ctx: common.Context) -> dict:
         pop = ctx.population(p, "expert")
         cfg = pop.configs[0]
         both = evaluate(pop.actor_apply, pop.params, n, seed, cfg.max_steps, cfg.substeps, ctx.ship(cfg.vessel))
-        per = [stats(o) for o in both["rl"]]
-        m = common.median_member([s["success_rate"] for s in per])
+        per = [goal_stats(o) for o in both["rl"]]
+        m = stats.median_member([s["success_rate"] for s in per])
         outs[f"RL, preset {p}" + ("" if pop.k == 1 else f" (median of {pop.k} seeds)")] = both["rl"][m]
-        pd, pd_out = stats(both["pd"]), both["pd"]
+        pd, pd_out = goal_stats(both["pd"]), both["pd"]
         train = ctx.training_record(p, "expert")["stats"]["success_last_500"]
         presets[p] = {"seeds": [c.seed for c in pop.configs], "per_seed": per,
-                      "stats": {key: common.stat([s[key] for s in per]) for key, _, _ in STAT_ROWS},
+                      "stats": {key: stats.stat([s[key] for s in per]) for key, _, _ in STAT_ROWS},
                       "seeds_success_ge_0.95": sum(s["success_rate"] >= 0.95 for s in per),
                       "training_success_last_500": train}
     outs["LOS-PD"] = pd_out
@@ -184,22 +184,22 @@ def run(ctx: common.Context) -> dict:
 
 def report(r: dict) -> str:
     ps = r["presets"]
-    rows = [["seeds", *[common.seed_range(x["seeds"]) for x in ps.values()], "-"],
+    rows = [["seeds", *[stats.seed_range(x["seeds"]) for x in ps.values()], "-"],
             ["seeds with success >= 95 %", *[f"{x['seeds_success_ge_0.95']}/{len(x['seeds'])}" for x in ps.values()],
              "-"]]
     for key, label, digits in STAT_ROWS:
         rows.append([label.replace("the step limit", f"the {r['max_steps']}-step limit"),
-                     *[common.stat_cell(x["stats"][key], digits) for x in ps.values()], common.fmt(r["pd"][key], digits)])
+                     *[stats.stat_cell(x["stats"][key], digits) for x in ps.values()], stats.fmt(r["pd"][key], digits)])
     rows.append(["training success, last 500 (noisy) episodes",
-                 *[common.stat_cell(x["training_success_last_500"], 3) for x in ps.values()], "-"])
+                 *[stats.stat_cell(x["training_success_last_500"], 3) for x in ps.values()], "-"])
     for b, v in r["pd"]["success_by_radius"].items():
         rows.append([f"success, radius {b} L (n={v['episodes']})",
-                     *[common.stat_cell(common.stat([s["success_by_radius"][b]["success_rate"] for s in x["per_seed"]]),
-                                        3) for x in ps.values()], common.fmt(v["success_rate"], 3)])
+                     *[stats.stat_cell(stats.stat([s["success_by_radius"][b]["success_rate"] for s in x["per_seed"]]),
+                                        3) for x in ps.values()], stats.fmt(v["success_rate"], 3)])
     return (f"### Fresh random destinations ({r['episodes']} episodes, seed {r['seed']}, no exploration noise)\n\n"
             "Not an experiment of the paper (no paper number): a check that each preset's trained actor solves the "
             "training task on destinations it has not seen (several seeds: mean ± std over them).\n\n"
-            + common.md_table(["quantity", *[f"RL {p}" for p in ps], "LOS-PD"], rows)
+            + stats.md_table(["quantity", *[f"RL {p}" for p in ps], "LOS-PD"], rows)
             + "\n\nPlot: " + ", ".join(f"`{p}`" for p in r["plots"]) + ".")
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 import time
 
-from experiments import (common, disturbance_training, fig2_training, fig3_4_calm_paths, fig6_ablation,
+from experiments import (common, published, stats, tables, disturbance_training, fig2_training, fig3_4_calm_paths, fig6_ablation,
                          fig7_rl_vs_pd, random_goals, table3_wind)
 from maritime_jax import files, host
 
@@ -51,7 +51,7 @@ def run_all(ctx: common.Context, command: str | None = None) -> dict:
     p0 = ctx.presets[0]
     results = {
         "meta": meta,
-        "mode": {"quick": ctx.quick, "note": common.QUICK_NOTE if ctx.quick else
+        "mode": {"quick": ctx.quick, "note": published.QUICK_NOTE if ctx.quick else
                  "full: the complete paper protocol for every training and every evaluation",
                  "presets": list(ctx.presets), "seeds": ctx.seeds,
                  "ablation_episodes": ctx.training_record(p0, "ablation")["stats"]["episodes"]["min"],
@@ -60,11 +60,11 @@ def run_all(ctx: common.Context, command: str | None = None) -> dict:
                  "calm_paths": list(ctx.calm_paths), "wind_cases": [[p, list(w)] for p, w in ctx.wind_cases],
                  "random_goal_episodes": ctx.random_goal_episodes, "vessel": ctx.vessel,
                  "algo": ctx.algo},
-        "paper": {"calm_rl": common.PAPER_CALM_RL, "wind_rl": common.PAPER_WIND_RL, "fig7": common.PAPER_FIG7,
-                  "ablation": common.PAPER_ABLATION, "fig2": common.PAPER_FIG2},
-        "presets": {p: {"description": common.preset_description(p), "config": ctx.config(p, "expert").to_dict()}
+        "paper": {"calm_rl": published.PAPER_CALM_RL, "wind_rl": published.PAPER_WIND_RL, "fig7": published.PAPER_FIG7,
+                  "ablation": published.PAPER_ABLATION, "fig2": published.PAPER_FIG2},
+        "presets": {p: {"description": published.preset_description(p), "config": ctx.config(p, "expert").to_dict()}
                     for p in ctx.presets},
-        "deviations": common.deviation_rows(),
+        "deviations": published.deviation_rows(),
         "training": {p: {w: ctx.training_record(p, w) for w in common.WHICH} for p in ctx.presets},
         "experiments": {m.NAME: experiments[m.NAME] for m in _modules(ctx, REPORT_ORDER)},
         "timings": {"total_wall_s": wall, "experiment_wall_s": walls, **ctx.timings},
@@ -85,11 +85,11 @@ def _headline(res: dict) -> list[str]:
     f2 = ex["fig2_training"]["presets"]
     lines.append(f"Training with the expert ({spread}): " + "; ".join(
         f"preset {p} reaches >= 95 % success over its last 500 episodes on {x['seeds_success_last_500_ge_0.95']} of "
-        f"{len(x['seeds'])} seed(s) (success {common.stat_cell(x['phases']['success_last_500'], 3)})"
+        f"{len(x['seeds'])} seed(s) (success {stats.stat_cell(x['phases']['success_last_500'], 3)})"
         for p, x in f2.items()) + ".")
     calm, wind = ex["fig3_4_calm_paths"], ex["table3_wind"]
-    lines.append("Calm paths (Figs. 3-4): " + common.summary_sentence(calm["summary"], "paths", "on", len(calm["paths"])))
-    lines.append("Wind (Table 3): " + common.summary_sentence(wind["summary"], "cases", "in", len(wind["cases"])))
+    lines.append("Calm paths (Figs. 3-4): " + tables.summary_sentence(calm["summary"], "paths", "on", len(calm["paths"])))
+    lines.append("Wind (Table 3): " + tables.summary_sentence(wind["summary"], "cases", "in", len(wind["cases"])))
     spreads = [v for s in (calm["summary"], wind["summary"]) for v in
                (x.get("rl_max_jitter_spread_rel") for x in s["presets"].values()) if v is not None]
     if spreads:
@@ -102,12 +102,12 @@ def _headline(res: dict) -> list[str]:
     ab = ex["fig6_ablation"]["presets"]
     lines.append("Ablation (Fig. 6): the paper's no-expert agent never reaches a destination; " + "; ".join(
         f"preset {p} ({x['critic_loss']} loss) {_never(x['paper_claims']['never_reaches'])} (success over its "
-        f"{x['ablation_episodes']} episodes {common.stat_cell(x['ablation']['success_all'], 3)}, against "
-        f"{common.stat_cell(x['success_first_n_expert_seeded'], 3)} with the expert)"
+        f"{x['ablation_episodes']} episodes {stats.stat_cell(x['ablation']['success_all'], 3)}, against "
+        f"{stats.stat_cell(x['success_first_n_expert_seeded'], 3)} with the expert)"
         + (" [shortened]" if x["shortened"] else "") for p, x in ab.items()) + ".")
     rg = ex["random_goals"]
     lines.append(f"Fresh random destinations ({rg['episodes']}): " + "; ".join(
-        f"preset {p} RL success {common.stat_cell(x['stats']['success_rate'], 3)}" for p, x in rg["presets"].items())
+        f"preset {p} RL success {stats.stat_cell(x['stats']['success_rate'], 3)}" for p, x in rg["presets"].items())
         + f"; LOS-PD {rg['pd']['success_rate']:.3f}.")
     if "disturbance_training" in ex:
         dt = ex["disturbance_training"]
@@ -132,14 +132,14 @@ def _training_table(res: dict) -> str:
         for w, label in (("expert", "expert-seeded (Fig. 2)"), ("ablation", "no expert (Fig. 6)")):
             r = t[w]
             st, c = r["stats"], r["config"]
-            eps = common.stat_cell(st["episodes"], 0) + (f" of {c['episodes']}" if st["episodes"]["min"] < c["episodes"]
+            eps = stats.stat_cell(st["episodes"], 0) + (f" of {c['episodes']}" if st["episodes"]["min"] < c["episodes"]
                                                         else "")
-            rows.append([p, label, f"`{r['run_dir']}`", common.seed_range(r["seeds"]), eps, str(c["pd_episodes"]),
+            rows.append([p, label, f"`{r['run_dir']}`", stats.seed_range(r["seeds"]), eps, str(c["pd_episodes"]),
                          c["critic_loss"], f"{c['bc_weight']:g}", f"{c['expert_noise_std']:g}",
                          f"{r['wall_s']:.1f}" + ("" if r["members"] == 1 else f" (sweep of {r['sweep_members']})"),
-                         f"{r['compile_s']:.1f}", f"{common.seeds_at(st['success_last_500'])}/{len(r['seeds'])}",
-                         common.stat_cell(st["success_all"], 3), common.stat_cell(st["success_last_500"], 3)])
-    return common.md_table(["preset", "run", "dir", "seeds", "episodes", "expert ep.", "critic loss", "bc_weight",
+                         f"{r['compile_s']:.1f}", f"{stats.seeds_at(st['success_last_500'])}/{len(r['seeds'])}",
+                         stats.stat_cell(st["success_all"], 3), stats.stat_cell(st["success_last_500"], 3)])
+    return stats.md_table(["preset", "run", "dir", "seeds", "episodes", "expert ep.", "critic loss", "bc_weight",
                             "expert noise (rad)", "wall s", "compile s", "seeds >= 95 % (last 500)", "success all",
                             "success last 500"], rows)
 
@@ -172,7 +172,7 @@ def render_report(res: dict) -> str:
             "the paper's d_RMSE protocol is not fully specified (its evaluation ended an episode at a missed "
             "waypoint, ours advances past it and counts it), so RL vs PD under our one protocol is the "
             "sharper comparison.", ""]
-    out += ["## Deviations from the paper", "", common.deviations_markdown(res["deviations"]), ""]
+    out += ["## Deviations from the paper", "", published.deviations_markdown(res["deviations"]), ""]
     out += ["## Machine and timings", ""]
     rows = [["date", m["date"]], ["platform", m["os"]], ["CPU cores (os.cpu_count / affinity)",
                                                               f"{m['cpu_count']} / {m['cpu_affinity']}"],
@@ -184,7 +184,7 @@ def render_report(res: dict) -> str:
             ["total wall time", f"{tm['total_wall_s']:.1f} s"]]
     rows += [[f"wall: {k}", f"{v:.1f} s"] for k, v in tm["experiment_wall_s"].items()]
     rows += [[k, f"{v:.1f} s"] for k, v in tm.items() if k not in ("total_wall_s", "experiment_wall_s")]
-    out.append(common.md_table(["item", "value"], rows))
+    out.append(stats.md_table(["item", "value"], rows))
     out += ["", "The machine is shared: timings are noisy (see the load averages).", ""]
     out += ["## Training runs", "", _training_table(res), ""]
     out += ["## Experiments", ""]

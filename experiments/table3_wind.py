@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import math
 
-from experiments import common
+from experiments import common, figures, published, stats, tables
 
 NAME = "table3_wind"
 
 
 def paper_case(path: str, wind) -> dict | None:
-    for c in common.PAPER_WIND_RL:
+    for c in published.PAPER_WIND_RL:
         if c["path"] == path and math.isclose(c["wind_speed"], wind[0]) and math.isclose(c["wind_dir"], wind[1],
                                                                                          abs_tol=1e-6):
             return c
@@ -29,13 +29,13 @@ def run(ctx: common.Context) -> dict:
         paper = paper_case(path, (vw, bw))
         paper_rl = paper["d_rmse"] if paper else None
         rows.append({"case": paper["case"] if paper else k + 1, "path": path, "wind_speed": vw, "wind_dir": bw,
-                     "paper_fig5": paper["fig5"] if paper else None, **common.rl_pd_row(case, paper_rl)})
+                     "paper_fig5": paper["fig5"] if paper else None, **tables.rl_pd_row(case, paper_rl)})
         title = f"case {rows[-1]['case']}: {path}, $V_w$={vw:g}, $\\beta_w$={bw:.3f}"
-        panels.append(common.rl_pd_panel(case, title, wind_speed=vw, wind_dir=bw))
-    plots = common.save_panels(ctx, NAME, panels, [f"case{r['case']}_{common.slug(r['path'])}.png" for r in rows],
+        panels.append(figures.rl_pd_panel(case, title, wind_speed=vw, wind_dir=bw))
+    plots = figures.save_panels(ctx, NAME, panels, [f"case{r['case']}_{figures.slug(r['path'])}.png" for r in rows],
                                "wind_cases_overview.png", 3,
                                f"Wind (Table 3): {ctx.learner} per preset, trained in calm water, vs LOS-PD")
-    summary = common.rl_pd_summary(rows, "cases", "case")
+    summary = tables.rl_pd_summary(rows, "cases", "case")
     return {"cases": rows, "summary": summary, "plots": plots}
 
 
@@ -43,13 +43,13 @@ def report(r: dict) -> str:
     presets = list(r["cases"][0]["presets"]) if r["cases"] else []
     rows = []
     for x in r["cases"]:
-        paper = common.fmt(x["paper_rl"]) + (f" ({x['paper_fig5']:.4f} in Fig. 5)" if x["paper_fig5"] else "")
+        paper = stats.fmt(x["paper_rl"]) + (f" ({x['paper_fig5']:.4f} in Fig. 5)" if x["paper_fig5"] else "")
         rows.append([str(x["case"]), x["path"], f"{x['wind_speed']:g}", f"{x['wind_dir']:.4f}", paper,
-                     *common.rl_pd_cells(x)])
+                     *tables.rl_pd_cells(x)])
     text = (
         "### Table 3 / Fig. 5: wind cases (d_RMSE in L; RL trained in calm water)\n\n"
-        + common.md_table(["case", "path", "V_w", "beta_w (rad)", "paper RL", *common.rl_pd_header(presets)], rows)
-        + "\n\n" + common.summary_sentence(r["summary"], "cases", "in", len(r["cases"]))
+        + stats.md_table(["case", "path", "V_w", "beta_w (rad)", "paper RL", *tables.rl_pd_header(presets)], rows)
+        + "\n\n" + tables.summary_sentence(r["summary"], "cases", "in", len(r["cases"]))
     )
     text += "\n\nPlots: " + ", ".join(f"`{p}`" for p in r["plots"]) + "."
     return text

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from maritime_jax import cli
 from maritime_jax.control.controllers import pd_controller
 from maritime_jax.sim import KCS
 from maritime_jax.tasks import disturbance_grid as dg

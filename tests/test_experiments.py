@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from experiments import common, reproduce
+from experiments import common, figures, reproduce, stats, tables
 from maritime_jax import cli
 from maritime_jax.sim import KCS
 from maritime_jax.tasks.tracking import TABLE3_WIND_CASES
@@ -196,7 +196,7 @@ def test_tiny_reproduce_report_rows_put_paper_beside_each_preset(tiny):
     out, _, _ = tiny
     text = open(os.path.join(out, "report.md"), encoding="utf-8").read()
     ex = json.load(open(os.path.join(out, "results.json")))["experiments"]
-    rl = lambda x, p: f"{x['presets'][p]['d_rmse']['mean']:.4f} ({common.jitter_cell(x['presets'][p]['rl_jitter'])})"  # noqa: E731
+    rl = lambda x, p: f"{x['presets'][p]['d_rmse']['mean']:.4f} ({tables.jitter_cell(x['presets'][p]['rl_jitter'])})"  # noqa: E731
     calm_header = "| path | paper RL | RL paper | RL default | our PD |"
     for x, paper in zip(ex["fig3_4_calm_paths"]["paths"], ("-", "0.3975")):
         cells = _table_row(text, calm_header, x["path"])
@@ -249,7 +249,7 @@ def test_tiny_reproduce_report_has_both_presets_in_every_table(tiny):
 
 def test_panels_show_every_preset_and_pd(tiny):
     _, _, ctx = tiny
-    panel = common.rl_pd_panel(ctx.lookup("ellipse-port"), "t")
+    panel = figures.rl_pd_panel(ctx.lookup("ellipse-port"), "t")
     assert [t.label for t in panel.tracks] == ["RL, preset paper", "RL, preset default", "LOS-PD"]
 
 
@@ -342,10 +342,10 @@ def test_overwrite_clears_only_our_entries_and_keeps_a_given_run(tmp_path):
 
 
 def test_verdict_words():
-    assert common.verdict(0.30, 0.35) == "meets/beats paper"
-    assert "within 10%" in common.verdict(0.37, 0.35)
-    assert "misses" in common.verdict(0.70, 0.35) and "2.00x" in common.verdict(0.70, 0.35)
-    assert common.verdict(0.5, None) == "-"
+    assert stats.verdict(0.30, 0.35) == "meets/beats paper"
+    assert "within 10%" in stats.verdict(0.37, 0.35)
+    assert "misses" in stats.verdict(0.70, 0.35) and "2.00x" in stats.verdict(0.70, 0.35)
+    assert stats.verdict(0.5, None) == "-"
 
 
 @pytest.mark.parametrize("argv, seeds, presets", [

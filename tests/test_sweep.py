@@ -417,7 +417,8 @@ def test_learners_table_aggregates_a_sweep_per_learner_and_expert_setting(uninte
         assert cell["success_last_500"]["mean"] == pytest.approx(np.mean([m["success_rate_last_500"] for m in mine]))
         assert cell["seeds_ge_95"] == sum(m["success_rate_last_500"] >= 0.95 for m in mine)
         firsts = [m["first_learner_success_episode"] for m in mine]
-        assert cell["first_learner_success_episode"]["n"] == sum(f is not None for f in firsts)
+        assert cell["first_learner_success_episode"]["valid"] == sum(f is not None for f in firsts)
+        assert cell["first_learner_success_episode"]["n"] == len(firsts)
         assert cell["gains"] == {"kp": 4.0, "kd": 2.0, "lookahead": 2.0}
         g = r.summary["groups"][0]
         assert (cell["group_run_s"], cell["group_members"]) == (g["run_s"], len(g["members"]))

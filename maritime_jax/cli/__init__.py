@@ -85,7 +85,7 @@ FULL_SEEDS = 16
 
 
 def _add_reproduce(sub):
-    from experiments.common import QUICK_ABLATION_EPISODES
+    from experiments.published import QUICK_ABLATION_EPISODES
     from maritime_jax.cli.flags import preset_list
     from maritime_jax.agents.learner import ALGOS
     from maritime_jax.training.config import PRESETS

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from experiments import common
+from experiments import common, published
 from experiments.reproduce import _headline, run_all
 from maritime_jax.cli.errors import CLIError
 from maritime_jax import host
@@ -14,8 +14,9 @@ from maritime_jax.sim.vessel_io import is_vessel_file
 
 def _command(args, presets, seeds) -> str:
     flags = [f"--out {args.out}", f"--seeds {seeds}"] + [f"--preset {p}" for p in presets]
-    flags += [f for f, on in (("--quick", args.quick), ("--overwrite", args.overwrite), ("--quiet", args.quiet),
-                                         ("--with-disturbances", args.with_disturbances)) if on]
+    switches = (("--quick", args.quick), ("--overwrite", args.overwrite), ("--quiet", args.quiet),
+                ("--with-disturbances", args.with_disturbances))
+    flags += [f for f, on in switches if on]
     flags += [f"--expert-run {d}" for d in args.expert_run] + [f"--ablation-run {d}" for d in args.ablation_run]
     flags += [f"--vessel {args.vessel}"] if args.vessel else []
     flags += [f"--algo {args.algo}"] if args.algo != "ddpg" else []
@@ -60,7 +61,7 @@ def cli_reproduce(args) -> int:
     common.say(f"maritime-jax reproduce: {'quick' if args.quick else 'full'} mode, presets {', '.join(presets)}, "
                f"{seeds} seed(s) each -> {args.out}")
     if args.quick:
-        common.say(f"  ({common.QUICK_NOTE})")
+        common.say(f"  ({published.QUICK_NOTE})")
     try:
         res = run_all(ctx, command=_command(args, presets, seeds))
     except RecordError as e:
