@@ -70,11 +70,46 @@ def cells(summary: dict) -> list[dict]:
     return result
 
 
+def cells_from_reproduction(results: dict, paths) -> list[dict]:
+    """DDPG cells from a ``maritime-jax reproduce --seeds K`` ``results.json``: its sweeps train each
+    preset's K expert-seeded and K no-expert members. The expert-seeded agents were evaluated on the
+    Fig. 7 paths (``paths`` must be among them); the no-expert ones were not (d_RMSE ``None``)."""
+    f7 = {x["path"]: x for x in results["experiments"]["fig7_rl_vs_pd"]["paths"]}
+    missing = [p for p in paths if p not in f7]
+    if missing:
+        raise ValueError(f"reproduction has no Fig. 7 evaluation on {missing}; it has {sorted(f7)}")
+    out = []
+    for preset, trained in results["training"].items():
+        for which, t in trained.items():
+            st, c = t["stats"], t["config"]
+            ev = {p: f7[p]["presets"][preset] for p in paths} if which == "expert" else None
+            out.append({
+                "preset": preset, "algo": c["algo"], "pd_episodes": c["pd_episodes"], "expert": c["pd_episodes"] > 0,
+                "values": {}, "gains": {k: c[k] for k in GAINS}, "seeds": t["seeds"],
+                "success_all": stats.stat(st["success_all"]["values"]),
+                "success_last_500": stats.stat(st["success_last_500"]["values"]),
+                "seeds_ge_95": stats.seeds_at(st["success_last_500"], TARGET),
+                "first_learner_success_episode": stats.stat(st["first_learner_success_episode"]["values"]),
+                "d_rmse": {p: stats.stat(ev[p]["d_rmse"]["values"]) if ev else None for p in paths},
+                "completed": {p: ev[p]["complete_seeds"] if ev else None for p in paths},
+                "per_seed_d_rmse": {p: ev[p]["d_rmse"]["values"] if ev else None for p in paths},
+                "group_members": t["sweep_members"], "group_run_s": t["wall_s"] - t["compile_s"],
+                "group_compile_s": t["compile_s"], "machine": results["meta"].get("host_machine"),
+            })
+    return out
+
+
 def _gains_key(g: dict) -> str:
     return "/".join(f"{g[k]:g}" for k in GAINS)
 
 
-def run(sweeps: list[str], out: str) -> dict:
+def _key(e: dict) -> tuple:
+    return e["preset"], e["algo"], e["expert"], tuple(sorted(e["values"].items()))
+
+
+def run(sweeps: list[str], out: str, reproductions: tuple[str, ...] = ()) -> dict:
+    """The table from sweep directories, plus DDPG cells from reproductions' ``results.json`` where no
+    sweep has that (preset, learner, expert) cell."""
     from maritime_jax.training import sweep
 
     entries, paths, meta, vessel = [], None, [], None
@@ -89,13 +124,22 @@ def run(sweeps: list[str], out: str) -> dict:
         entries += [{**e, "sweep": d} for e in cells(s)]
         meta.append({"sweep": d, "wall_s": s["wall_s"], "load_average_end": s["host"].get("load_average"),
                      "host": {k: s["host"].get(k) for k in ("date", "processor", "cpu_count", "jax")}})
+    have = {_key(e) for e in entries}
+    for f in reproductions:
+        r = files.read_json(f, "reproduction results")
+        if vessel not in (None, r["training"]["default"]["expert"]["config"].get("vessel", "kcs")):
+            raise ValueError(f"{f}: another vessel than the sweeps' {vessel!r}")
+        entries += [{**e, "sweep": f} for e in cells_from_reproduction(r, paths) if _key(e) not in have]
+        meta.append({"reproduction": f, "host": r["meta"]})
     pd = {}
     for e in entries:
         key = _gains_key(e["gains"])
         if paths and key not in pd:
             pd[key] = pd_d_rmse(paths, vessel, **e["gains"])
         e["pd_gains"] = key
-        e["beats_pd_seeds"] = {p: int(sum(v < pd[key][p] for v in e["per_seed_d_rmse"][p])) for p in paths}
+        e["beats_pd_seeds"] = {p: None if e["per_seed_d_rmse"][p] is None else
+                               int(sum(v is not None and v < pd[key][p] for v in e["per_seed_d_rmse"][p]))
+                               for p in paths}
     result = {"paths": list(paths), "pd_d_rmse": pd, "cells": entries, "sweeps": meta, "vessel": vessel}
     os.makedirs(out, exist_ok=True)
     files.write_json(os.path.join(out, "results.json"), result)
@@ -103,7 +147,9 @@ def run(sweeps: list[str], out: str) -> dict:
     return result
 
 
-def _cell(st: dict, digits: int) -> str:
+def _cell(st: dict | None, digits: int) -> str:
+    if st is None:
+        return "not evaluated"
     if st["mean"] is None:
         return "never"
     text = f"{st['mean']:.{digits}f}" + (f" ± {st['std']:.{digits}f}" if st["valid"] > 1 else "")
@@ -124,7 +170,7 @@ def table(result: dict) -> str:
                      sorted(e["values"].items()))
     for e in sorted(result["cells"], key=key):
         n = len(e["seeds"])
-        beats = ", ".join(f"{e['beats_pd_seeds'][p]}" for p in paths)
+        beats = ", ".join("-" if e["beats_pd_seeds"][p] is None else f"{e['beats_pd_seeds'][p]}" for p in paths)
         lines.append("| " + " | ".join([
             e["preset"], e["algo"].upper(), "yes" if e["expert"] else "no",
             *[f"{e['values'].get(k, '-')}" for k in swept], str(n), _cell(e["success_all"], 3),
@@ -140,9 +186,11 @@ def table(result: dict) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweep", action="append", required=True, metavar="DIR", help="a sweep directory (repeatable)")
+    ap.add_argument("--reproduction", action="append", default=[], metavar="RESULTS.json",
+                    help="a `maritime-jax reproduce --seeds K` results.json: its DDPG cells, where no sweep has them")
     ap.add_argument("--out", required=True, metavar="DIR")
     args = ap.parse_args(argv)
-    print(table(run(args.sweep, args.out)))
+    print(table(run(args.sweep, args.out, tuple(args.reproduction))))
     return 0
 
 

@@ -286,6 +286,25 @@ def test_reproduce_over_seeds_uses_one_sweep_per_preset(tmp_path):
         assert rg["seeds_success_ge_0.95"] == sum(s["success_rate"] >= 0.95 for s in rg["per_seed"])
     text = open(os.path.join(out, "report.md"), encoding="utf-8").read()
     assert "2 seeds per preset" in text and " ± " in _table(text, "### Figs. 3-4")[2]
+    # The learners table takes a reproduction's DDPG cells: per-seed statistics as the reproduction has them.
+    from experiments import learners
+
+    f7 = ("eight-bottom-first", "ellipse-starboard")
+    cells = {(c["preset"], c["expert"]): c for c in learners.cells_from_reproduction(r, f7)}
+    assert set(cells) == {(p, e) for p in PRESETS for e in (True, False)}
+    for (p, expert), c in cells.items():
+        t = r["training"][p]["expert" if expert else "ablation"]
+        assert (c["algo"], c["seeds"], c["group_members"]) == ("ddpg", [65220, 65221], 4)
+        assert c["success_last_500"]["values"] == pytest.approx(t["stats"]["success_last_500"]["values"])
+        assert c["seeds_ge_95"] == sum(v >= 0.95 for v in t["stats"]["success_last_500"]["values"])
+        for path in f7:
+            if expert:
+                x = next(x for x in r["experiments"]["fig7_rl_vs_pd"]["paths"] if x["path"] == path)
+                assert c["d_rmse"][path]["mean"] == pytest.approx(x["presets"][p]["d_rmse"]["mean"])
+            else:
+                assert c["d_rmse"][path] is None  # the reproduction does not evaluate its no-expert agents
+    with pytest.raises(ValueError, match="no Fig. 7 evaluation on"):
+        learners.cells_from_reproduction(r, ("straight",))
 
 
 def test_cli_reproduce_rejects_an_unknown_learner(tmp_path, capsys):
