@@ -94,7 +94,7 @@ def cells_from_reproduction(results: dict, paths) -> list[dict]:
                 "completed": {p: ev[p]["complete_seeds"] if ev else None for p in paths},
                 "per_seed_d_rmse": {p: ev[p]["d_rmse"]["values"] if ev else None for p in paths},
                 "group_members": t["sweep_members"], "group_run_s": t["wall_s"] - t["compile_s"],
-                "group_compile_s": t["compile_s"], "machine": results["meta"].get("host_machine"),
+                "group_compile_s": t["compile_s"], "date": results["meta"]["date"][:10],
             })
     return out
 
@@ -103,13 +103,22 @@ def _gains_key(g: dict) -> str:
     return "/".join(f"{g[k]:g}" for k in GAINS)
 
 
+def _upgrade(cell: dict) -> dict:
+    """A cell written before the statistics carried ``valid``: ``n`` counted the valid values, ``of`` all."""
+    def up(st):
+        if not isinstance(st, dict) or "valid" in st or "mean" not in st:
+            return st
+        return {**{k: v for k, v in st.items() if k != "of"}, "valid": st["n"], "n": st.get("of", st["n"])}
+    return {k: ({p: up(x) for p, x in v.items()} if k == "d_rmse" else up(v)) for k, v in cell.items()}
+
+
 def _key(e: dict) -> tuple:
     return e["preset"], e["algo"], e["expert"], tuple(sorted(e["values"].items()))
 
 
-def run(sweeps: list[str], out: str, reproductions: tuple[str, ...] = ()) -> dict:
-    """The table from sweep directories, plus DDPG cells from reproductions' ``results.json`` where no
-    sweep has that (preset, learner, expert) cell."""
+def run(sweeps: list[str], out: str, reproductions: tuple[str, ...] = (), tables: tuple[str, ...] = ()) -> dict:
+    """The table from sweep directories, plus the cells of earlier tables (their ``results.json``) and
+    DDPG cells from reproductions' ``results.json`` where no sweep has that (preset, learner, expert) cell."""
     from maritime_jax.training import sweep
 
     entries, paths, meta, vessel = [], None, [], None
@@ -121,9 +130,17 @@ def run(sweeps: list[str], out: str, reproductions: tuple[str, ...] = ()) -> dic
         if vessel not in (None, s["base_config"]["vessel"]):
             raise ValueError(f"{d}: vessel {s['base_config']['vessel']!r} differs from {vessel!r}")
         vessel = s["base_config"]["vessel"]
-        entries += [{**e, "sweep": d} for e in cells(s)]
+        entries += [{**e, "sweep": d, "date": s["host"]["date"][:10]} for e in cells(s)]
         meta.append({"sweep": d, "wall_s": s["wall_s"], "load_average_end": s["host"].get("load_average"),
                      "host": {k: s["host"].get(k) for k in ("date", "processor", "cpu_count", "jax")}})
+    for f in tables:
+        t = files.read_json(f, "learners table results")
+        if t["paths"] != list(paths) or t["vessel"] != vessel:
+            raise ValueError(f"{f}: paths {t['paths']} / vessel {t['vessel']!r} differ from the sweeps'")
+        have = {_key(e) for e in entries}
+        dates = {m.get("sweep"): m["host"]["date"][:10] for m in t["sweeps"]}
+        entries += [{"date": dates.get(e["sweep"]), **_upgrade(e)} for e in t["cells"] if _key(e) not in have]
+        meta += t["sweeps"]
     have = {_key(e) for e in entries}
     for f in reproductions:
         r = files.read_json(f, "reproduction results")
@@ -164,7 +181,7 @@ def table(result: dict) -> str:
     swept = sorted({k for e in result["cells"] for k in e["values"]})
     head = ["preset", "learner", "expert", *swept, "seeds", "success, all", "success, last 500", "seeds ≥ 95 %",
             "first learner success (episode)", *[f"d_RMSE {p} (L)" for p in paths], "seeds better than PD",
-            "group wall s (members)"]
+            "group wall s (members)", "trained"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     key = lambda e: (ORDER.get(e["preset"], 9), not e["expert"], ("ddpg", "td3", "sac").index(e["algo"]),
                      sorted(e["values"].items()))
@@ -176,10 +193,10 @@ def table(result: dict) -> str:
             *[f"{e['values'].get(k, '-')}" for k in swept], str(n), _cell(e["success_all"], 3),
             _cell(e["success_last_500"], 3), f"{e['seeds_ge_95']}/{n}", _cell(e["first_learner_success_episode"], 0),
             *[_cell(e["d_rmse"][p], 3) for p in paths], f"{beats} of {n}",
-            f"{e['group_run_s'] + e['group_compile_s']:.0f} ({e['group_members']})"]) + " |")
+            f"{e['group_run_s'] + e['group_compile_s']:.0f} ({e['group_members']})", e.get("date") or "-"]) + " |")
     for key, pd in result["pd_d_rmse"].items():
         lines.append(f"| LOS-PD (K_p/K_d/Δ {key}) | - | - | " + "- | " * (len(swept) + 5)
-                     + " | ".join(f"{pd[p]:.3f}" for p in paths) + " | - | - |")
+                     + " | ".join(f"{pd[p]:.3f}" for p in paths) + " | - | - | - |")
     return "\n".join(lines)
 
 
@@ -188,9 +205,11 @@ def main(argv=None) -> int:
     ap.add_argument("--sweep", action="append", required=True, metavar="DIR", help="a sweep directory (repeatable)")
     ap.add_argument("--reproduction", action="append", default=[], metavar="RESULTS.json",
                     help="a `maritime-jax reproduce --seeds K` results.json: its DDPG cells, where no sweep has them")
+    ap.add_argument("--table", action="append", default=[], metavar="RESULTS.json",
+                    help="an earlier table's results.json: its cells, where no sweep has them")
     ap.add_argument("--out", required=True, metavar="DIR")
     args = ap.parse_args(argv)
-    print(table(run(args.sweep, args.out, tuple(args.reproduction))))
+    print(table(run(args.sweep, args.out, tuple(args.reproduction), tuple(args.table))))
     return 0
 
 

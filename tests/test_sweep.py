@@ -424,3 +424,9 @@ def test_learners_table_aggregates_a_sweep_per_learner_and_expert_setting(uninte
         assert (cell["group_run_s"], cell["group_members"]) == (g["run_s"], len(g["members"]))
     text = (tmp_path / "t" / "table.md").read_text()
     assert text.count("| - | DDPG | yes |") == 2  # a library sweep has no preset; one row per noise value
+    # An earlier table's cells join where no sweep has them: here every cell is the sweep's own.
+    again = learners.run([d], str(tmp_path / "t2"), tables=(str(tmp_path / "t" / "results.json"),))
+    assert len(again["cells"]) == len(res["cells"])
+    old = {"success_all": {"mean": 0.5, "std": 0.1, "n": 2, "of": 3}, "d_rmse": {"p": {"mean": 1.0, "std": 0.0, "n": 1, "of": 1}}}
+    assert learners._upgrade(old) == {"success_all": {"mean": 0.5, "std": 0.1, "valid": 2, "n": 3},
+                                      "d_rmse": {"p": {"mean": 1.0, "std": 0.0, "valid": 1, "n": 1}}}
