@@ -3,5 +3,6 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 bash scripts/setup.sh
-# One worker per core; a file's tests stay on one worker, so its module fixtures are built once.
-exec .venv/bin/python -m pytest -q -n auto --dist loadfile "$@"
+# One worker per core; a file's tests stay on one worker, so its module fixtures are built once;
+# files go out dearest first (tests/conftest.py).
+exec .venv/bin/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder "$@"

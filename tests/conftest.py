@@ -29,6 +29,20 @@ host.setup_compile_cache()
 from maritime_jax.training import config as C
 from maritime_jax.training import runs
 
+# Files by their measured cost (s, 2-core AMD EPYC), dearest first: with ``--dist loadfile
+# --no-loadscope-reorder`` (test.sh) pytest-xdist hands them out in this order (longest first, so
+# the two workers finish together); the rest follow in collection order.
+DEAREST_FIRST = ("test_experiments.py", "test_sweep.py", "test_cli_train.py", "test_dynamics.py",
+                 "test_reproduce_seeds.py", "test_train.py", "test_vessels.py", "test_disturbances.py",
+                 "test_distributed.py", "test_td3.py", "test_evaluate.py", "test_env.py", "test_sac.py",
+                 "test_gymnasium.py", "test_presets.py", "test_readers.py")
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(DEAREST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file keeps its order
+
+
 SMALL = C.TrainConfig(episodes=20, pd_episodes=10, buffer_size=5000, batch_size=32)
 """The CLI tests' ``--episodes 20 --pd-episodes 10 --buffer-size 5000 --batch-size 32``."""
 

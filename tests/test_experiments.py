@@ -265,48 +265,6 @@ def test_assign_runs_takes_the_recorded_preset_and_checks_the_config(tiny, tmp_p
         common.assign_runs(common.Context(out_dir="o", overrides=TINY, presets=("default",)), "expert", [run])
 
 
-def test_reproduce_over_seeds_uses_one_sweep_per_preset(tmp_path):
-    out = str(tmp_path / "out")
-    ctx = common.Context(out_dir=out, progress=False, overrides=TINY, seeds=2, calm_paths=("ellipse-port",),
-                         wind_cases=TABLE3_WIND_CASES[:1], random_goal_episodes=4)
-    r = reproduce.run_all(ctx, command="test")
-    for p in PRESETS:
-        with open(os.path.join(out, p, "sweep", "summary.json")) as f:
-            s = json.load(f)
-        assert s["preset"] == p and s["compiled_groups"] == 1 and s["members"] == 4  # 2 seeds x (expert, none)
-        for w, pd in (("expert", 10), ("ablation", 0)):
-            t = r["training"][p][w]
-            assert t["seeds"] == [65220, 65221] and t["config"]["pd_episodes"] == pd
-            rows = [m for m in s["member_results"] if m["config"]["pd_episodes"] == pd]
-            assert t["stats"]["success_last_500"]["values"] == pytest.approx([m["success_rate_last_500"] for m in rows])
-        x = r["experiments"]["fig3_4_calm_paths"]["paths"][0]["presets"][p]
-        assert x["seeds"] == 2 and x["rl_jitter"] is None and x["record"] is None
-        assert x["d_rmse"]["mean"] == pytest.approx(sum(x["d_rmse"]["values"]) / 2)
-        rg = r["experiments"]["random_goals"]["presets"][p]
-        assert rg["seeds_success_ge_0.95"] == sum(s["success_rate"] >= 0.95 for s in rg["per_seed"])
-    text = open(os.path.join(out, "report.md"), encoding="utf-8").read()
-    assert "2 seeds per preset" in text and " ± " in _table(text, "### Figs. 3-4")[2]
-    # The learners table takes a reproduction's DDPG cells: per-seed statistics as the reproduction has them.
-    from experiments import learners
-
-    f7 = ("eight-bottom-first", "ellipse-starboard")
-    cells = {(c["preset"], c["expert"]): c for c in learners.cells_from_reproduction(r, f7)}
-    assert set(cells) == {(p, e) for p in PRESETS for e in (True, False)}
-    for (p, expert), c in cells.items():
-        t = r["training"][p]["expert" if expert else "ablation"]
-        assert (c["algo"], c["seeds"], c["group_members"]) == ("ddpg", [65220, 65221], 4)
-        assert c["success_last_500"]["values"] == pytest.approx(t["stats"]["success_last_500"]["values"])
-        assert c["seeds_ge_95"] == sum(v >= 0.95 for v in t["stats"]["success_last_500"]["values"])
-        for path in f7:
-            if expert:
-                x = next(x for x in r["experiments"]["fig7_rl_vs_pd"]["paths"] if x["path"] == path)
-                assert c["d_rmse"][path]["mean"] == pytest.approx(x["presets"][p]["d_rmse"]["mean"])
-            else:
-                assert c["d_rmse"][path] is None  # the reproduction does not evaluate its no-expert agents
-    with pytest.raises(ValueError, match="no Fig. 7 evaluation on"):
-        learners.cells_from_reproduction(r, ("straight",))
-
-
 def test_cli_reproduce_rejects_an_unknown_learner(tmp_path, capsys):
     rc = cli.main(["reproduce", "--out", str(tmp_path / "o"), "--algo", "nosuch"])
     err = capsys.readouterr()[1]
