@@ -60,7 +60,7 @@ def cells(summary: dict) -> list[dict]:
             "gains": {k: rs[0]["config"][k] for k in GAINS}, "seeds": [r["seed"] for r in rs],
             "success_all": stats.stat([r["success_rate_all"] for r in rs]),
             "success_last_500": stats.stat([r["success_rate_last_500"] for r in rs]),
-            "seeds_ge_95": int(sum(r["success_rate_last_500"] >= TARGET for r in rs)),
+            "seeds_ge_95": stats.seeds_at(stats.stat([r["success_rate_last_500"] for r in rs]), TARGET),
             "first_learner_success_episode": stats.stat([r.get("first_learner_success_episode") for r in rs]),
             "d_rmse": {p: stats.stat([r["eval"][p]["d_rmse"] for r in rs]) for p in summary["eval_paths"]},
             "completed": {p: int(sum(bool(r["eval"][p]["completed"]) for r in rs)) for p in summary["eval_paths"]},
@@ -116,6 +116,12 @@ def _key(e: dict) -> tuple:
     return e["preset"], e["algo"], e["expert"], tuple(sorted(e["values"].items()))
 
 
+def _join(entries: list[dict], more: list[dict]) -> list[dict]:
+    """``entries`` plus the cells of ``more`` that no entry already has (earlier sources win)."""
+    have = {_key(e) for e in entries}
+    return entries + [e for e in more if _key(e) not in have]
+
+
 def run(sweeps: list[str], out: str, reproductions: tuple[str, ...] = (), tables: tuple[str, ...] = ()) -> dict:
     """The table from sweep directories, plus the cells of earlier tables (their ``results.json``) and
     DDPG cells from reproductions' ``results.json`` where no sweep has that (preset, learner, expert) cell."""
@@ -137,16 +143,14 @@ def run(sweeps: list[str], out: str, reproductions: tuple[str, ...] = (), tables
         t = files.read_json(f, "learners table results")
         if t["paths"] != list(paths) or t["vessel"] != vessel:
             raise ValueError(f"{f}: paths {t['paths']} / vessel {t['vessel']!r} differ from the sweeps'")
-        have = {_key(e) for e in entries}
         dates = {m.get("sweep"): m["host"]["date"][:10] for m in t["sweeps"]}
-        entries += [{"date": dates.get(e["sweep"]), **_upgrade(e)} for e in t["cells"] if _key(e) not in have]
+        entries = _join(entries, [{"date": dates.get(e["sweep"]), **_upgrade(e)} for e in t["cells"]])
         meta += t["sweeps"]
-    have = {_key(e) for e in entries}
     for f in reproductions:
         r = files.read_json(f, "reproduction results")
         if vessel not in (None, r["training"]["default"]["expert"]["config"].get("vessel", "kcs")):
             raise ValueError(f"{f}: another vessel than the sweeps' {vessel!r}")
-        entries += [{**e, "sweep": f} for e in cells_from_reproduction(r, paths) if _key(e) not in have]
+        entries = _join(entries, [{**e, "sweep": f} for e in cells_from_reproduction(r, paths)])
         meta.append({"reproduction": f, "host": r["meta"]})
     pd = {}
     for e in entries:

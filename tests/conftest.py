@@ -29,7 +29,7 @@ host.setup_compile_cache()
 from maritime_jax.training import config as C
 from maritime_jax.training import runs
 
-# Files by their measured cost (s, 2-core AMD EPYC), dearest first: with ``--dist loadfile
+# Files by their measured cost (2-core AMD EPYC, 2026-12-17), dearest first: with ``--dist loadfile
 # --no-loadscope-reorder`` (test.sh) pytest-xdist hands them out in this order (longest first, so
 # the two workers finish together); the rest follow in collection order.
 DEAREST_FIRST = ("test_experiments.py", "test_sweep.py", "test_cli_train.py", "test_dynamics.py",
