@@ -1,0 +1,131 @@
+"""Can gains tuned on two paths beat the authors' on 8 of the 10 calm paths? An exhaustive check.
+
+    python -m maritime_jax_experiments.tune_generalisation --out benchmarks/results/tune_kcs/generalisation
+
+1. An evaluator grid (``tracking.run_policies``, one vmapped call) of n x n x n log-spaced LOS-PD gains
+   around the authors' (K_p in [2, 8], K_d in [0.8, 4], Delta in [1, 5] L) on the 10 calm paths and the
+   6 Table 3 wind cases: per gain set, on how many calm paths it is below 4 / 2 / 2 (the straight path
+   is 0 for every gain set from the exact start, so it can never count), and its mean on the two
+   tuning paths (eight-bottom-first, ellipse-starboard), the quantity ``tune`` minimises.
+2. ``tune`` (``maritime_jax.diff.tune.tune``) on the two tuning paths with ``--jitter`` copies of each
+   (jittered starts, ``tracking.jittered``): a robust version of the objective and of the selection.
+3. The gains of ``--tuned`` (``maritime-jax tune``'s gains.json), the jitter-tuned ones and the best
+   grid sets, with the standard evaluator and as the mean over 16 jittered starts per case.
+
+Writes ``OUT/results.json`` and ``OUT/summary.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from maritime_jax import files, sim
+from maritime_jax.control import gains as G
+from maritime_jax.control import guidance
+from maritime_jax.diff import tune
+from maritime_jax.tasks import tracking
+from maritime_jax_experiments.common import machine_info, say
+
+AUTHORS = {"kp": 4.0, "kd": 2.0, "lookahead": 2.0}
+TUNING = ("eight-bottom-first", "ellipse-starboard")
+AXES = {"kp": (2.0, 8.0), "kd": (0.8, 4.0), "lookahead": (1.0, 5.0)}
+JITTER_EVAL = 16
+
+
+def _params(K: np.ndarray) -> guidance.LOSParams:
+    P = K.shape[0]
+    return guidance.LOSParams(kp=jnp.asarray(K[:, 0]), kd=jnp.asarray(K[:, 1]), lookahead=jnp.asarray(K[:, 2]),
+                              sigma=jnp.full(P, 0.05), dt=jnp.full(P, sim.DT))
+
+
+def evaluate(K: np.ndarray, vessel, jitter: int = 0) -> np.ndarray:
+    """``(P, 16)`` evaluator d_RMSE of the gain sets ``K`` (P, 3) on the paper's cases (mean over
+    ``jitter`` jittered starts per case when ``jitter`` > 0)."""
+    cases = tracking.paper_cases()
+    if jitter:
+        cases = tracking.jittered(cases, jitter, seed=7)
+    d = np.asarray(tracking.run_policies(tune.controller_fn("pd", vessel), _params(K), cases, vessel).d_rmse)
+    return d.reshape(K.shape[0], -1, jitter).mean(-1) if jitter else d
+
+
+def _row(label, g, single, jit, ref_single, ref_jit, names) -> str:
+    b1 = int((single[:10] < ref_single[:10]).sum())
+    bj = int((jit[:10] < ref_jit[:10]).sum())
+    tun = [names.index(p) for p in TUNING]
+    return (f"| {label} | {g[0]:.3f} / {g[1]:.3f} / {g[2]:.3f} | {single[tun].mean():.4f} | {b1} / 10 | "
+            f"{single[:10].mean():.4f} | {single.mean():.4f} | {bj} / 10 | {jit[:10].mean():.4f} | {jit.mean():.4f} |")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True)
+    p.add_argument("--grid", type=int, default=14, help="n of the n^3 grid")
+    p.add_argument("--tuned", default="benchmarks/results/tune_kcs/tune/gains.json")
+    p.add_argument("--jitter", type=int, default=4, help="jittered copies of each tuning case for the robust tune")
+    a = p.parse_args(argv)
+    vessel = sim.KCS
+    names = list(tracking.paper_cases().names)
+    axes = [np.geomspace(*AXES[k], a.grid) for k in ("kp", "kd", "lookahead")]
+    K = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3).astype(np.float32)
+    t0 = time.perf_counter()
+    ref = evaluate(np.asarray([[4.0, 2.0, 2.0]], np.float32), vessel)[0]
+    d = evaluate(K, vessel)
+    grid_s = time.perf_counter() - t0
+    better = (d[:, :10] < ref[:10]).sum(1)
+    tun = [names.index(x) for x in TUNING]
+    objective = d[:, tun].mean(1)
+    say(f"grid {K.shape[0]} sets in {grid_s:.1f} s; most calm paths below 4/2/2: {better.max()}")
+    _, tuned, _ = G.read_gains(a.tuned)
+    base = tracking.make_cases(list(TUNING), [(0.0, 0.0)])
+    t0 = time.perf_counter()
+    rj = tune.tune("pd", vessel, tracking.jittered(base, a.jitter, seed=1), AUTHORS)
+    jit_tune_s = time.perf_counter() - t0
+    sets = {"authors 4 / 2 / 2": [4.0, 2.0, 2.0],
+            "tuned (`maritime-jax tune`, exact starts)": [tuned[k] for k in ("kp", "kd", "lookahead")],
+            f"tuned on {a.jitter} jittered starts per path": [rj.gains[k] for k in ("kp", "kd", "lookahead")]}
+    best_obj = int(np.argmin(objective))
+    sets["grid: lowest tuning-path mean"] = K[best_obj].tolist()
+    for rank, i in enumerate(np.argsort(-better * 10.0 + objective)[:3], 1):
+        if i != best_obj:
+            sets[f"grid: most calm paths below 4/2/2, #{rank}"] = K[i].tolist()
+    S = np.asarray(list(sets.values()), np.float32)
+    single, jit = evaluate(S, vessel), evaluate(S, vessel, JITTER_EVAL)
+    lines = ["Vessel kcs, LOS-PD. Columns: the gains (K_p / K_d / Delta L); the mean evaluator d_RMSE on the "
+             "two tuning paths (what `tune` minimises); with the standard evaluator (exact starts) the calm "
+             "paths below 4 / 2 / 2, the calm mean and the Table 3 (16-case) mean; the same over "
+             f"{JITTER_EVAL} jittered starts per case (position within 0.05 L, heading within 1 deg).", "",
+             "| gains | K_p / K_d / Delta | tuning-path mean (L) | calm paths below 4/2/2 | calm mean | Table 3 mean "
+             f"| jittered: calm paths below | jittered calm mean | jittered Table 3 mean |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for (label, g), s1, sj in zip(sets.items(), single, jit):
+        lines.append(_row(label, g, s1, sj, single[0], jit[0], names))
+    hist = {int(k): int((better == k).sum()) for k in range(11)}
+    lines += ["", f"Grid: {K.shape[0]} gain sets ({a.grid}^3; {grid_s:.1f} s, one vmapped call). Gain sets by the "
+              f"number of calm paths on which they are below 4 / 2 / 2 (standard evaluator): "
+              + ", ".join(f"{k}: {v}" for k, v in hist.items() if v) + ".",
+              f"{int((better >= 8).sum())} grid sets are below 4 / 2 / 2 on 8 or more calm paths; their tuning-path "
+              f"means are {', '.join(f'{x:.4f}' for x in np.sort(objective[better >= 8]))} L. The grid's lowest "
+              f"tuning-path mean is {objective[best_obj]:.4f} L, and `tune` reaches {single[1][tun].mean():.4f} L."
+              if (better >= 8).any() else "No gain set of the grid is below 4 / 2 / 2 on 8 of the 10 calm paths.",
+              f"Jitter-tuned: {a.jitter} copies x 2 paths x {tune.STARTS} starts x {tune.ITERATIONS} iterations, "
+              f"{jit_tune_s:.1f} s."]
+    text = "\n".join(lines)
+    os.makedirs(a.out, exist_ok=True)
+    files.write_json(os.path.join(a.out, "results.json"),
+                     {"cases": names, "sets": {k: {"gains": g, "single": s.tolist(), "jittered": j.tolist()}
+                                               for (k, g), s, j in zip(sets.items(), single, jit)},
+                      "grid": {"n": a.grid, "axes": AXES, "below_authors_histogram": hist, "wall_s": grid_s},
+                      "jitter_tune": {"copies": a.jitter, "gains": rj.gains, "wall_s": jit_tune_s},
+                      "machine": machine_info()})
+    files.write_atomic(os.path.join(a.out, "summary.md"), text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
