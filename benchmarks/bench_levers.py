@@ -22,9 +22,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 
+from bench_update import run_worker
 from maritime_jax import files, host
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -34,7 +33,7 @@ _WORKER = r"""
 import contextlib, json, os, sys, time
 os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
 import jax, jax.numpy as jnp
-from maritime_jax.agents import buffer, ddpg, shared
+from maritime_jax.agents import ddpg, shared
 from maritime_jax.tasks.waypoint import TASK
 from maritime_jax.training import config as C
 variant, R = sys.argv[1], int(sys.argv[2])
@@ -92,15 +91,7 @@ print(json.dumps({"variant": variant, "ms_per_update": 1e3 * best / R, "compile_
 
 
 def run(variants, updates: int) -> list[dict]:
-    rows = []
-    for v in variants:
-        p = subprocess.run([sys.executable, "-c", _WORKER, v, str(updates)], capture_output=True, text=True,
-                           cwd=os.path.dirname(HERE))
-        if p.returncode != 0:
-            raise SystemExit(p.stderr[-2000:])
-        rows.append(json.loads(p.stdout.strip().splitlines()[-1]))
-        print(json.dumps(rows[-1]), flush=True)
-    return rows
+    return [run_worker(_WORKER, v, updates) for v in variants]
 
 
 def main(argv=None):

@@ -79,17 +79,19 @@ else:
 """
 
 
+def run_worker(source: str, *args) -> dict:
+    """Run ``python -c source args...`` from the repository root; its last stdout line, parsed (and printed)."""
+    p = subprocess.run([sys.executable, "-c", source, *map(str, args)], capture_output=True, text=True,
+                       cwd=os.path.dirname(HERE))
+    if p.returncode != 0:
+        raise SystemExit(p.stderr[-2000:])
+    row = json.loads(p.stdout.strip().splitlines()[-1])
+    print(json.dumps(row), flush=True)
+    return row
+
+
 def run(members, updates):
-    rows = []
-    for kind in ("update", "dot"):
-        for m in members:
-            p = subprocess.run([sys.executable, "-c", _WORKER, str(m), str(updates), kind], capture_output=True,
-                               text=True, cwd=os.path.dirname(HERE))
-            if p.returncode != 0:
-                raise SystemExit(p.stderr[-2000:])
-            rows.append(json.loads(p.stdout.strip().splitlines()[-1]))
-            print(json.dumps(rows[-1]), flush=True)
-    return rows
+    return [run_worker(_WORKER, m, updates, kind) for kind in ("update", "dot") for m in members]
 
 
 def main(argv=None):
