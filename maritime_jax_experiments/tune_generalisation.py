@@ -54,11 +54,58 @@ def evaluate(K: np.ndarray, vessel, jitter: int = 0) -> np.ndarray:
 
 
 def _row(label, g, single, jit, ref_single, ref_jit, names) -> str:
-    b1 = int((single[:10] < ref_single[:10]).sum())
-    bj = int((jit[:10] < ref_jit[:10]).sum())
+    """One table row: gains, tuning-path mean, then calm paths below 4/2/2, calm and wind means (single, jittered)."""
+    single, jit, ref_single, ref_jit = map(np.asarray, (single, jit, ref_single, ref_jit))
     tun = [names.index(p) for p in TUNING]
-    return (f"| {label} | {g[0]:.3f} / {g[1]:.3f} / {g[2]:.3f} | {single[tun].mean():.4f} | {b1} / 10 | "
-            f"{single[:10].mean():.4f} | {single.mean():.4f} | {bj} / 10 | {jit[:10].mean():.4f} | {jit.mean():.4f} |")
+    cells = [f"{g[0]:.3f} / {g[1]:.3f} / {g[2]:.3f}", f"{single[tun].mean():.4f}"]
+    for d, ref in ((single, ref_single), (jit, ref_jit)):
+        cells += [f"{int((d[:10] < ref[:10]).sum())} / 10", f"{d[:10].mean():.4f}", f"{d[10:].mean():.4f}"]
+    return f"| {label} | " + " | ".join(cells) + " |"
+
+
+def summary(r: dict) -> str:
+    """The markdown summary of a results document (:func:`main`'s ``results.json``)."""
+    names, sets, grid = r["cases"], r["sets"], r["grid"]
+    ref = sets[next(iter(sets))]
+    lines = ["Vessel kcs, LOS-PD. Columns: the gains (K_p / K_d / Delta L); the mean evaluator d_RMSE on the two "
+             "tuning paths (what `tune` minimises); with the standard evaluator (exact starts) the calm paths "
+             "below 4 / 2 / 2, the calm mean (10 paths) and the Table 3 mean (the 6 wind cases); the same as means "
+             f"over {JITTER_EVAL} jittered starts per case (position within 0.05 L, heading within 1 deg).", "",
+             "| gains | K_p / K_d / Delta | tuning-path mean (L) | calm paths below 4/2/2 | calm mean | Table 3 mean "
+             "| jittered: calm paths below | jittered calm mean | jittered Table 3 mean |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    lines += [_row(k, v["gains"], v["single"], v["jittered"], ref["single"], ref["jittered"], names)
+              for k, v in sets.items()]
+    hist = grid["below_authors_histogram"]
+    ge8 = grid["tuning_path_means_of_sets_at_8_or_more"]
+    lines += ["", f"Grid: {grid['members']} gain sets ({grid['n']}^3; {grid['wall_s']:.1f} s, one vmapped call). Gain sets "
+              "by the number of calm paths on which they are below 4 / 2 / 2 (standard evaluator): "
+              + ", ".join(f"{k}: {v}" for k, v in hist.items() if v) + ".",
+              (f"{len(ge8)} grid sets are below 4 / 2 / 2 on 8 or more calm paths; their tuning-path means are "
+               f"{', '.join(f'{x:.4f}' for x in ge8)} L. The grid's lowest tuning-path mean is "
+               f"{grid['lowest_tuning_path_mean']:.4f} L; `tune` reaches {r['tune_tuning_path_mean']:.4f} L.")
+              if ge8 else "No gain set of the grid is below 4 / 2 / 2 on 8 of the 10 calm paths.",
+              f"Jitter-tuned: {r['jitter_tune']['copies']} copies x 2 paths x {tune.STARTS} starts x "
+              f"{tune.ITERATIONS} iterations, {r['jitter_tune']['wall_s']:.1f} s."]
+    return "\n".join(lines)
+
+
+def grid_check(n: int, vessel, names) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """The n^3 grid: gain sets K, calm paths below 4/2/2 per set, tuning-path means, and its record."""
+    axes = [np.geomspace(*AXES[k], n) for k in ("kp", "kd", "lookahead")]
+    K = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3).astype(np.float32)
+    t0 = time.perf_counter()
+    ref = evaluate(np.asarray([[4.0, 2.0, 2.0]], np.float32), vessel)[0]
+    d = evaluate(K, vessel)
+    wall = time.perf_counter() - t0
+    better = (d[:, :10] < ref[:10]).sum(1)
+    objective = d[:, [names.index(x) for x in TUNING]].mean(1)
+    say(f"grid {K.shape[0]} sets in {wall:.1f} s; most calm paths below 4/2/2: {better.max()}")
+    record = {"n": n, "members": int(K.shape[0]), "axes": AXES, "wall_s": wall,
+              "below_authors_histogram": {int(k): int((better == k).sum()) for k in range(11)},
+              "tuning_path_means_of_sets_at_8_or_more": np.sort(objective[better >= 8]).tolist(),
+              "lowest_tuning_path_mean": float(objective.min())}
+    return K, better, objective, record
 
 
 def main(argv=None) -> int:
@@ -70,24 +117,14 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     vessel = sim.KCS
     names = list(tracking.paper_cases().names)
-    axes = [np.geomspace(*AXES[k], a.grid) for k in ("kp", "kd", "lookahead")]
-    K = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3).astype(np.float32)
-    t0 = time.perf_counter()
-    ref = evaluate(np.asarray([[4.0, 2.0, 2.0]], np.float32), vessel)[0]
-    d = evaluate(K, vessel)
-    grid_s = time.perf_counter() - t0
-    better = (d[:, :10] < ref[:10]).sum(1)
-    tun = [names.index(x) for x in TUNING]
-    objective = d[:, tun].mean(1)
-    say(f"grid {K.shape[0]} sets in {grid_s:.1f} s; most calm paths below 4/2/2: {better.max()}")
+    K, better, objective, grid = grid_check(a.grid, vessel, names)
     _, tuned, _ = G.read_gains(a.tuned)
-    base = tracking.make_cases(list(TUNING), [(0.0, 0.0)])
     t0 = time.perf_counter()
-    rj = tune.tune("pd", vessel, tracking.jittered(base, a.jitter, seed=1), AUTHORS)
+    rj = tune.tune("pd", vessel, tracking.jittered(tracking.make_cases(list(TUNING)), a.jitter, seed=1), AUTHORS)
     jit_tune_s = time.perf_counter() - t0
-    sets = {"authors 4 / 2 / 2": [4.0, 2.0, 2.0],
-            "tuned (`maritime-jax tune`, exact starts)": [tuned[k] for k in ("kp", "kd", "lookahead")],
-            f"tuned on {a.jitter} jittered starts per path": [rj.gains[k] for k in ("kp", "kd", "lookahead")]}
+    gains3 = lambda g: [g[k] for k in ("kp", "kd", "lookahead")]  # noqa: E731
+    sets = {"authors 4 / 2 / 2": [4.0, 2.0, 2.0], "tuned (`maritime-jax tune`, exact starts)": gains3(tuned),
+            f"tuned on {a.jitter} jittered starts per path": gains3(rj.gains)}
     best_obj = int(np.argmin(objective))
     sets["grid: lowest tuning-path mean"] = K[best_obj].tolist()
     for rank, i in enumerate(np.argsort(-better * 10.0 + objective)[:3], 1):
@@ -95,35 +132,14 @@ def main(argv=None) -> int:
             sets[f"grid: most calm paths below 4/2/2, #{rank}"] = K[i].tolist()
     S = np.asarray(list(sets.values()), np.float32)
     single, jit = evaluate(S, vessel), evaluate(S, vessel, JITTER_EVAL)
-    lines = ["Vessel kcs, LOS-PD. Columns: the gains (K_p / K_d / Delta L); the mean evaluator d_RMSE on the "
-             "two tuning paths (what `tune` minimises); with the standard evaluator (exact starts) the calm "
-             "paths below 4 / 2 / 2, the calm mean and the Table 3 (16-case) mean; the same over "
-             f"{JITTER_EVAL} jittered starts per case (position within 0.05 L, heading within 1 deg).", "",
-             "| gains | K_p / K_d / Delta | tuning-path mean (L) | calm paths below 4/2/2 | calm mean | Table 3 mean "
-             f"| jittered: calm paths below | jittered calm mean | jittered Table 3 mean |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for (label, g), s1, sj in zip(sets.items(), single, jit):
-        lines.append(_row(label, g, s1, sj, single[0], jit[0], names))
-    hist = {int(k): int((better == k).sum()) for k in range(11)}
-    lines += ["", f"Grid: {K.shape[0]} gain sets ({a.grid}^3; {grid_s:.1f} s, one vmapped call). Gain sets by the "
-              f"number of calm paths on which they are below 4 / 2 / 2 (standard evaluator): "
-              + ", ".join(f"{k}: {v}" for k, v in hist.items() if v) + ".",
-              f"{int((better >= 8).sum())} grid sets are below 4 / 2 / 2 on 8 or more calm paths; their tuning-path "
-              f"means are {', '.join(f'{x:.4f}' for x in np.sort(objective[better >= 8]))} L. The grid's lowest "
-              f"tuning-path mean is {objective[best_obj]:.4f} L, and `tune` reaches {single[1][tun].mean():.4f} L."
-              if (better >= 8).any() else "No gain set of the grid is below 4 / 2 / 2 on 8 of the 10 calm paths.",
-              f"Jitter-tuned: {a.jitter} copies x 2 paths x {tune.STARTS} starts x {tune.ITERATIONS} iterations, "
-              f"{jit_tune_s:.1f} s."]
-    text = "\n".join(lines)
+    r = {"cases": names, "sets": {k: {"gains": g, "single": s.tolist(), "jittered": j.tolist()}
+                                  for (k, g), s, j in zip(sets.items(), single, jit)},
+         "grid": grid, "tune_tuning_path_mean": float(single[1][[names.index(x) for x in TUNING]].mean()),
+         "jitter_tune": {"copies": a.jitter, "gains": rj.gains, "wall_s": jit_tune_s}, "machine": machine_info()}
     os.makedirs(a.out, exist_ok=True)
-    files.write_json(os.path.join(a.out, "results.json"),
-                     {"cases": names, "sets": {k: {"gains": g, "single": s.tolist(), "jittered": j.tolist()}
-                                               for (k, g), s, j in zip(sets.items(), single, jit)},
-                      "grid": {"n": a.grid, "axes": AXES, "below_authors_histogram": hist, "wall_s": grid_s},
-                      "jitter_tune": {"copies": a.jitter, "gains": rj.gains, "wall_s": jit_tune_s},
-                      "machine": machine_info()})
-    files.write_atomic(os.path.join(a.out, "summary.md"), text + "\n")
-    print(text)
+    files.write_json(os.path.join(a.out, "results.json"), r)
+    files.write_atomic(os.path.join(a.out, "summary.md"), summary(r) + "\n")
+    print(summary(r))
     return 0
 
 
