@@ -1,0 +1,76 @@
+"""The expert on an estimated vessel: LOS-PD's success on fresh random destinations with three gain sets.
+
+    python -m maritime_jax_experiments.estimate_experts --out benchmarks/results/estimate/pd_random_goals.json
+
+For each estimated vessel (``benchmarks/results/estimate/{kcs,kvlcc2}_est.json``) LOS-PD without noise
+flies the 200 fresh random destinations of ``reproduce``'s check (``random_goals``' seed, the waypoint
+task's 160-step limit, through the evaluator as ``random_goals.evaluate_paths``) with:
+
+- the authors' gains (4 / 2 / 2 L);
+- the gains ``maritime-jax tune`` found for the vessel on eight-bottom-first and ellipse-starboard
+  (``{v}_est_gains.json``);
+- gains tuned (``maritime_jax.diff.tune.tune``, its defaults) on 32 other random destinations (another
+  seed) as two-waypoint paths, i.e. on the training task's own geometry.
+
+Reports per gain set the share reached, passed and timed out. docs/physics.md has the reading.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from maritime_jax import files
+from maritime_jax.control import gains as G
+from maritime_jax.diff import tune
+from maritime_jax.sim import vessel_io
+from maritime_jax.tasks import following
+from maritime_jax_experiments import common, random_goals
+
+HERE = os.path.join("benchmarks", "results", "estimate")
+AUTHORS = {"kp": 4.0, "kd": 2.0, "lookahead": 2.0}
+TUNE_GOALS, TUNE_SEED, MAX_STEPS = 32, 777, 160
+
+
+def outcomes(vessel, gains: dict, n: int = 200) -> dict:
+    """LOS-PD with ``gains`` on ``n`` random destinations: the shares reached, passed and timed out."""
+    fn = tune.controller_fn("pd", vessel)
+    one = jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], G.los_params(gains))
+    out = random_goals.evaluate_paths(fn, one, n, common.RANDOM_GOAL_SEED, MAX_STEPS, vessel,
+                                      following.segment_observation)[0]
+    reached, passed = np.asarray(out["reached"]), np.asarray(out["passed"]) & ~np.asarray(out["reached"])
+    return {"gains": gains, "reached": float(reached.mean()), "passed": float(passed.mean()),
+            "time_limit": float(1.0 - reached.mean() - passed.mean())}
+
+
+def run(name: str) -> dict:
+    vessel = vessel_io.load_vessel(os.path.join(HERE, f"{name}_est.json"))
+    _, path_tuned, _ = G.read_gains(os.path.join(HERE, f"{name}_est_gains.json"))
+    cases, _ = random_goals.goal_cases(TUNE_GOALS, TUNE_SEED, MAX_STEPS)
+    goal_tuned = tune.tune("pd", vessel, cases, AUTHORS).gains
+    common.say(f"{name}: goal-tuned gains {goal_tuned}")
+    return {"authors": outcomes(vessel, AUTHORS), "tuned on the eight and the ellipse": outcomes(vessel, path_tuned),
+            f"tuned on {TUNE_GOALS} random destinations (seed {TUNE_SEED})": outcomes(vessel, goal_tuned)}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    result = {name + "-est": run(name) for name in ("kcs", "kvlcc2")}
+    result["machine"] = common.machine_info()
+    files.write_json(a.out, result)
+    for v, rows in result.items():
+        if v != "machine":
+            for label, r in rows.items():
+                print(f"{v:11s} {label:45s} reached {r['reached']:.3f}  passed {r['passed']:.3f}  time limit "
+                      f"{r['time_limit']:.3f}  gains {' / '.join(f'{x:.3f}' for x in r['gains'].values())}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
