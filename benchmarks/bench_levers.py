@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 
 from bench_update import run_worker
 from maritime_jax import files, host
@@ -52,7 +53,7 @@ def fused(state, rows):
         pi = nets.actor(a, obs)
         a_loss = -jnp.mean(nets.critic(jax.lax.stop_gradient(c), obs, pi)) + shared.bc_weight(hp) * shared.cloning_error(pi, expert_act)
         return c_loss + a_loss, (c_loss, a_loss)
-    (_, (cl, al)), (ga, gc) = jax.value_and_grad(loss, has_aux=True)((state.actor, state.critic))
+    ga, gc = jax.value_and_grad(loss, has_aux=True)((state.actor, state.critic))[1]
     critic, critic_opt = shared.adam_step(critic_tx, gc, state.critic_opt, state.critic)
     actor, actor_opt = shared.adam_step(actor_tx, ga, state.actor_opt, state.actor)
     return state.replace(actor=actor, critic=critic, target_actor=shared.polyak(state.target_actor, actor, hp.tau),
@@ -60,20 +61,16 @@ def fused(state, rows):
                          critic_opt=critic_opt, updates=state.updates + 1), {}
 
 step = fused if variant == "fused" else (lambda s, r: ddpg.update(s, r, cfg, hp, nets))
-o, a = nets.layout.obs_dim, nets.layout.obs_dim + nets.layout.action_dim
-cuts = [0, o, a, a + 1, a + 2, a + 2 + o, W]
 if variant == "soa":
-    store = tuple(data[:, lo:hi] for lo, hi in zip(cuts[:-1], cuts[1:]))
+    store = tuple(f.reshape(N, -1) for f in nets.layout.unpack(data))
     gather = lambda st, idx: jnp.concatenate([f[idx] for f in st], axis=-1)
 else:
     store, gather = data, (lambda st, idx: st[idx])
 unroll = {"unroll2": 2, "unroll4": 4}.get(variant, 1)
 
 def run(state, store, key):
-    def body(c, k):
-        s = c
-        idx = jax.random.randint(k, (B,), 0, N)
-        return step(s, gather(store, idx))[0], None
+    def body(s, k):
+        return step(s, gather(store, jax.random.randint(k, (B,), 0, N)))[0], None
     return jax.lax.scan(body, state, jax.random.split(key, R), unroll=unroll)[0]
 
 prec = {"precision_highest": "highest", "precision_bf16": "bfloat16"}.get(variant)
@@ -103,12 +100,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     load0 = host.load_average()
     rows = [r for _ in range(args.rounds) for r in run(args.variants, args.updates)]
-    base = [r["ms_per_update"] for r in rows if r["variant"] == "baseline"]
-    summary = {v: {"ms_per_update": [r["ms_per_update"] for r in rows if r["variant"] == v],
-                   "relative_to_baseline_mean": (sum(r["ms_per_update"] for r in rows if r["variant"] == v)
-                                                 / sum(1 for r in rows if r["variant"] == v)) / (sum(base) / len(base))
-                   if base else None}
-               for v in args.variants}
+    ms = {v: [r["ms_per_update"] for r in rows if r["variant"] == v] for v in args.variants}
+    base = statistics.fmean(ms["baseline"]) if "baseline" in ms else None
+    summary = {v: {"ms_per_update": t, "relative_to_baseline_mean": statistics.fmean(t) / base if base else None}
+               for v, t in ms.items()}
     result = {"rows": rows, "summary": summary, "updates": args.updates, "load_average": [load0, host.load_average()],
               "host": host.machine_info()}
     os.makedirs(args.out, exist_ok=True)

@@ -20,8 +20,6 @@ from __future__ import annotations
 import argparse
 import os
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from maritime_jax import files
@@ -30,6 +28,7 @@ from maritime_jax.diff import tune
 from maritime_jax.sim import vessel_io
 from maritime_jax.tasks import following
 from maritime_jax_experiments import common, random_goals
+from maritime_jax_experiments.tune_gains import params_of
 
 HERE = os.path.join("benchmarks", "results", "estimate")
 AUTHORS = {"kp": 4.0, "kd": 2.0, "lookahead": 2.0}
@@ -39,7 +38,7 @@ TUNE_GOALS, TUNE_SEED, MAX_STEPS = 32, 777, 160
 def outcomes(vessel, gains: dict, n: int = 200) -> dict:
     """LOS-PD with ``gains`` on ``n`` random destinations: the shares reached, passed and timed out."""
     fn = tune.controller_fn("pd", vessel)
-    one = jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], G.los_params(gains))
+    one = params_of(np.asarray([[gains[k] for k in G.FIELDS["pd"]]], np.float32), G.FIELDS["pd"])
     out = random_goals.evaluate_paths(fn, one, n, common.RANDOM_GOAL_SEED, MAX_STEPS, vessel,
                                       following.segment_observation)[0]
     reached, passed = np.asarray(out["reached"]), np.asarray(out["passed"]) & ~np.asarray(out["reached"])

@@ -67,16 +67,27 @@ def evaluate_all(kind, vessel, gains_sets: dict) -> dict:
     return out
 
 
+def grid_points(names, ranges: dict, n: int) -> np.ndarray:
+    """``(n^d, d)`` float32: the n x ... x n log-spaced grid of the gains ``names`` over ``ranges[name]``."""
+    axes = [np.geomspace(*ranges[k], n) for k in names]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(names)).astype(np.float32)
+
+
+def params_of(K: np.ndarray, names) -> guidance.LOSParams:
+    """Controller parameters of the gain sets ``K`` (P, d), column j being gain ``names[j]``, on a leading
+    member axis (ILOS sigma 0.05 where not among ``names``)."""
+    P = K.shape[0]
+    cols = {k: jnp.asarray(K[:, j]) for j, k in enumerate(names)}
+    return guidance.LOSParams(kp=cols["kp"], kd=cols["kd"], lookahead=cols["lookahead"],
+                              sigma=cols.get("ilos_sigma", jnp.full(P, 0.05)), dt=jnp.full(P, sim.DT))
+
+
 def grid_scan(kind, vessel, cases, n: int) -> dict:
     """Best mean evaluator d_RMSE on ``cases`` over an n^d log grid of the d gains of ``kind``, and its
     wall time (compile included)."""
     names = G.FIELDS[kind]
-    axes = [np.geomspace(*GRID_RANGES[k], n) for k in names]
-    K = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(names)).astype(np.float32)
-    P = K.shape[0]
-    cols = {k: jnp.asarray(K[:, j]) for j, k in enumerate(names)}
-    params = guidance.LOSParams(kp=cols["kp"], kd=cols["kd"], lookahead=cols["lookahead"],
-                                sigma=cols.get("ilos_sigma", jnp.full(P, 0.05)), dt=jnp.full(P, sim.DT))
+    K = grid_points(names, GRID_RANGES, n)
+    params = params_of(K, names)
     fn = controller_fn(kind, vessel)
     t0 = time.perf_counter()
     d = np.asarray(jax.block_until_ready(tracking.run_policies(fn, params, cases, vessel).d_rmse))

@@ -21,26 +21,20 @@ import argparse
 import os
 import time
 
-import jax.numpy as jnp
 import numpy as np
 
 from maritime_jax import files, sim
 from maritime_jax.control import gains as G
-from maritime_jax.control import guidance
 from maritime_jax.diff import tune
 from maritime_jax.tasks import tracking
 from maritime_jax_experiments.common import machine_info, say
+from maritime_jax_experiments.tune_gains import grid_points, params_of
 
 AUTHORS = {"kp": 4.0, "kd": 2.0, "lookahead": 2.0}
 TUNING = ("eight-bottom-first", "ellipse-starboard")
+NAMES = G.FIELDS["pd"]
 AXES = {"kp": (2.0, 8.0), "kd": (0.8, 4.0), "lookahead": (1.0, 5.0)}
 JITTER_EVAL = 16
-
-
-def _params(K: np.ndarray) -> guidance.LOSParams:
-    P = K.shape[0]
-    return guidance.LOSParams(kp=jnp.asarray(K[:, 0]), kd=jnp.asarray(K[:, 1]), lookahead=jnp.asarray(K[:, 2]),
-                              sigma=jnp.full(P, 0.05), dt=jnp.full(P, sim.DT))
 
 
 def evaluate(K: np.ndarray, vessel, jitter: int = 0) -> np.ndarray:
@@ -49,7 +43,7 @@ def evaluate(K: np.ndarray, vessel, jitter: int = 0) -> np.ndarray:
     cases = tracking.paper_cases()
     if jitter:
         cases = tracking.jittered(cases, jitter, seed=7)
-    d = np.asarray(tracking.run_policies(tune.controller_fn("pd", vessel), _params(K), cases, vessel).d_rmse)
+    d = np.asarray(tracking.run_policies(tune.controller_fn("pd", vessel), params_of(K, NAMES), cases, vessel).d_rmse)
     return d.reshape(K.shape[0], -1, jitter).mean(-1) if jitter else d
 
 
@@ -92,8 +86,7 @@ def summary(r: dict) -> str:
 
 def grid_check(n: int, vessel, names) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """The n^3 grid: gain sets K, calm paths below 4/2/2 per set, tuning-path means, and its record."""
-    axes = [np.geomspace(*AXES[k], n) for k in ("kp", "kd", "lookahead")]
-    K = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3).astype(np.float32)
+    K = grid_points(NAMES, AXES, n)
     t0 = time.perf_counter()
     ref = evaluate(np.asarray([[4.0, 2.0, 2.0]], np.float32), vessel)[0]
     d = evaluate(K, vessel)
@@ -122,7 +115,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     rj = tune.tune("pd", vessel, tracking.jittered(tracking.make_cases(list(TUNING)), a.jitter, seed=1), AUTHORS)
     jit_tune_s = time.perf_counter() - t0
-    gains3 = lambda g: [g[k] for k in ("kp", "kd", "lookahead")]  # noqa: E731
+    gains3 = lambda g: [g[k] for k in NAMES]  # noqa: E731
     sets = {"authors 4 / 2 / 2": [4.0, 2.0, 2.0], "tuned (`maritime-jax tune`, exact starts)": gains3(tuned),
             f"tuned on {a.jitter} jittered starts per path": gains3(rj.gains)}
     best_obj = int(np.argmin(objective))
