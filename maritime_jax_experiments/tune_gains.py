@@ -94,7 +94,7 @@ def grid_scan(kind, vessel, cases, n: int) -> dict:
     wall = time.perf_counter() - t0
     mean = d.mean(axis=1)
     i = int(np.argmin(mean))
-    return {"n": n, "members": P, "wall_s": wall, "best_mean_d_rmse": float(mean[i]),
+    return {"n": n, "members": K.shape[0], "wall_s": wall, "best_mean_d_rmse": float(mean[i]),
             "best_gains": dict(zip(names, map(float, K[i]))), "load": _load()}
 
 
