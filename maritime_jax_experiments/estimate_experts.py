@@ -10,7 +10,10 @@ task's 160-step limit, through the evaluator as ``random_goals.evaluate_paths``)
 - the gains ``maritime-jax tune`` found for the vessel on eight-bottom-first and ellipse-starboard
   (``{v}_est_gains.json``);
 - gains tuned (``maritime_jax.diff.tune.tune``, its defaults) on 32 other random destinations (another
-  seed) as two-waypoint paths, i.e. on the training task's own geometry.
+  seed) as two-waypoint paths, i.e. on the training task's own geometry;
+- the gain set that reaches the most of 200 other random destinations (that seed) on a 12 x 12 x 8
+  log grid (K_p 0.2-20, K_d 0.25-16 and 0, Delta 1-10 L): selection by the training task's own
+  success, not by tracking error.
 
 Reports per gain set the share reached, passed and timed out. docs/physics.md has the reading.
 """
@@ -33,17 +36,31 @@ from maritime_jax_experiments.tune_gains import params_of
 HERE = os.path.join("benchmarks", "results", "estimate")
 AUTHORS = {"kp": 4.0, "kd": 2.0, "lookahead": 2.0}
 TUNE_GOALS, TUNE_SEED, MAX_STEPS = 32, 777, 160
+GRID = {"kp": np.geomspace(0.2, 20.0, 12), "kd": np.concatenate([[0.0], np.geomspace(0.25, 16.0, 11)]),
+        "lookahead": np.geomspace(1.0, 10.0, 8)}
+
+
+def _fly(vessel, K: np.ndarray, n: int, seed: int) -> list[dict]:
+    """LOS-PD with each gain set of ``K`` (P, 3) on ``n`` random destinations of ``seed``, in one call."""
+    return random_goals.evaluate_paths(tune.controller_fn("pd", vessel), params_of(K, G.FIELDS["pd"]), n, seed,
+                                       MAX_STEPS, vessel, following.segment_observation)
 
 
 def outcomes(vessel, gains: dict, n: int = 200) -> dict:
     """LOS-PD with ``gains`` on ``n`` random destinations: the shares reached, passed and timed out."""
-    fn = tune.controller_fn("pd", vessel)
-    one = params_of(np.asarray([[gains[k] for k in G.FIELDS["pd"]]], np.float32), G.FIELDS["pd"])
-    out = random_goals.evaluate_paths(fn, one, n, common.RANDOM_GOAL_SEED, MAX_STEPS, vessel,
-                                      following.segment_observation)[0]
+    out = _fly(vessel, np.asarray([[gains[k] for k in G.FIELDS["pd"]]], np.float32), n, common.RANDOM_GOAL_SEED)[0]
     reached, passed = np.asarray(out["reached"]), np.asarray(out["passed"]) & ~np.asarray(out["reached"])
     return {"gains": gains, "reached": float(reached.mean()), "passed": float(passed.mean()),
             "time_limit": float(1.0 - reached.mean() - passed.mean())}
+
+
+def most_reached(vessel, n: int = 200) -> dict:
+    """The :data:`GRID` gain set reaching the most of ``n`` random destinations of :data:`TUNE_SEED` (the
+    first of equals, in grid order)."""
+    K = np.stack(np.meshgrid(*GRID.values(), indexing="ij"), -1).reshape(-1, len(GRID)).astype(np.float32)
+    reached = np.stack([np.asarray(r["reached"]) for r in _fly(vessel, K, n, TUNE_SEED)]).mean(1)
+    best = int(np.argmax(reached))
+    return {k: float(K[best, j]) for j, k in enumerate(GRID)}
 
 
 def run(name: str) -> dict:
@@ -53,7 +70,8 @@ def run(name: str) -> dict:
     goal_tuned = tune.tune("pd", vessel, cases, AUTHORS).gains
     common.say(f"{name}: goal-tuned gains {goal_tuned}")
     return {"authors": outcomes(vessel, AUTHORS), "tuned on the eight and the ellipse": outcomes(vessel, path_tuned),
-            f"tuned on {TUNE_GOALS} random destinations (seed {TUNE_SEED})": outcomes(vessel, goal_tuned)}
+            f"tuned on {TUNE_GOALS} random destinations (seed {TUNE_SEED})": outcomes(vessel, goal_tuned),
+            f"most destinations reached on the grid (200, seed {TUNE_SEED})": outcomes(vessel, most_reached(vessel))}
 
 
 def main(argv=None) -> int:

@@ -176,12 +176,13 @@ def _train_run(ctx, preset: str, which: str, d: str):
 def train_one(ctx, preset: str, which: str) -> Population:
     """The one-seed population of ``preset``'s ``which`` training: the given run, or one trained now."""
     from maritime_jax.agents import learner as learner_mod
+    from maritime_jax.training.loop import deployed_policy
     from maritime_jax.training.runs import METRICS_FILE, read_metrics
 
     given = ctx.runs.get((preset, which))
     d = given or ctx.path(preset, f"train_{which}")
     cfg, ts, summary = _reuse_run(ctx, preset, which, given) if given else _train_run(ctx, preset, which, d)
-    params = np.asarray(learner_mod.make(cfg).policy(ts.agent))[None]
+    params = np.asarray(deployed_policy(learner_mod.make(cfg), ts))[None]
     record = {"run_dir": d, "trained_here": not given, "summary": summary, "config": cfg.to_dict(),
               "members": 1, "wall_s": summary["wall_s"], "compile_s": summary["compile_s"],
               "targets": [{k: summary.get(k) for k in TARGET_KEYS}]}

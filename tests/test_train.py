@@ -341,3 +341,46 @@ def test_parse_value():
         assert fragment in str(e.value)
     with pytest.raises(ValueError, match="unknown config field 'epsiodes'; valid fields: episodes"):
         C.parse_value("epsiodes", "10")
+
+
+# ----------------------------------------------------------------------------- policy averaging
+
+
+@pytest.fixture(scope="module")
+def averaged():
+    """BASE with a moving average of the policy: one compiled program, the rate traced."""
+    cfg = BASE.replace(policy_average=0.5)
+    init, _, train = make_train(cfg)
+    train_c = jax.jit(train).lower(KEY, C.hyperparams(cfg)).compile()
+    return cfg, init, lambda rate: jax.block_until_ready(train_c(KEY, C.hyperparams(cfg, policy_average=rate)))
+
+
+def test_policy_average_leaves_training_unchanged_and_averages_the_iterates(base, averaged, tmp_path):
+    from maritime_jax.agents import learner as learner_mod
+    from maritime_jax.training import checkpoint
+    from maritime_jax.training.loop import deployed_policy
+
+    cfg, init, run = averaged
+    last, ref = run(1.0), base["ts"]
+    # Training is the unaveraged run's, bit for bit: the average never feeds back.
+    for a, b in zip(jax.tree_util.tree_leaves(last.replace(policy_avg=None)), jax.tree_util.tree_leaves(ref)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    learner = learner_mod.make(cfg)
+    actor = np.asarray(learner.policy(last.agent))
+    assert np.array_equal(np.asarray(learner.policy(ref.agent)), np.asarray(deployed_policy(learner, ref)))
+    # Rate 1: the average is the last iterate; a rate of 1e-9 over U updates keeps the initial actor
+    # (its weight (1 - 1e-9)^U); rate 0.05 lies in between, nearer the last iterates.
+    np.testing.assert_allclose(np.asarray(deployed_policy(learner, last)), actor, rtol=0, atol=1e-6)
+    first = np.asarray(learner.policy(init(KEY, base["hp"]).agent))
+    updates = int(ref.agent.updates)
+    assert updates > 100
+    slow = np.asarray(run(1e-9).policy_avg)
+    np.testing.assert_allclose(slow, first, rtol=0, atol=updates * 1e-9 * np.max(np.abs(actor - first)) + 1e-7)
+    mid = np.asarray(run(0.05).policy_avg)
+    assert np.linalg.norm(mid - actor) < np.linalg.norm(mid - first) and not np.allclose(mid, actor, atol=1e-6)
+    # The averaged state is checkpointed and restored like every other leaf.
+    path = str(tmp_path / "ckpt.npz")
+    checkpoint.save(path, jax.device_get(last))
+    shapes = jax.eval_shape(init, KEY, C.hyperparams(cfg))
+    back = checkpoint.load(path, jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), shapes))
+    np.testing.assert_array_equal(np.asarray(back.policy_avg), np.asarray(last.policy_avg))

@@ -146,6 +146,10 @@ class TrainConfig:
     target_success: float = field(0.0, Spec("stop once the learner's success over its last target_window episodes "
                                             "reaches this; 0 = train all episodes", "fraction", traced=True,
                                             lo=0.0, hi=1.0, lo_open=True, off=0.0))
+    policy_average: float = field(0.0, Spec(
+        "deploy an exponential moving average of the learner's policy parameters, updated after every gradient "
+        "update with this rate (Polyak & Juditsky 1992), instead of its last iterate; training is unchanged; "
+        "0 = the last iterate", "per update", traced=True, lo=0.0, hi=1.0, lo_open=True, off=0.0))
     target_window: int = field(100, Spec("learner episodes over which target_success is measured; static",
                                          "episodes", lo=1, hi=1_000_000))
     chunk_episodes: int = field(250, Spec("progress, metrics and checkpoint granularity (never changes results)",
@@ -251,6 +255,12 @@ def has_target(c: TrainConfig) -> bool:
     """Whether the run has a target-based stop (``target_success`` > 0): static, it selects the compiled
     program (:mod:`maritime_jax.training.target`)."""
     return c.target_success > 0.0
+
+
+def has_policy_average(c: TrainConfig) -> bool:
+    """Whether the run deploys a moving average of its policy (``policy_average`` > 0): static, it adds the
+    average to the training state (:mod:`maritime_jax.training.loop`)."""
+    return c.policy_average > 0.0
 
 
 def randomises_disturbances(c: TrainConfig) -> bool:

@@ -31,6 +31,10 @@ later ids by the learner's ``act``, given a standard-normal draw and an explorat
 linearly with the episode id (the learner decides how to use them); ids ``>= episodes`` are idle
 (their steps are neither stored nor counted) until the run ends.
 
+The deployed policy (:func:`deployed_policy`) is the learner's last iterate, or with ``policy_average``
+> 0 an exponential moving average of its policy parameters over the gradient updates, kept beside the
+learner's state; the average never feeds back into training.
+
 The per-episode log has the columns :func:`log_fields` of the learner's ``metric_names`` (each the
 mean over the updates made during the episode, NaN if none); the names travel with the state
 (``TrainState.log_fields``, static).
@@ -53,6 +57,7 @@ from maritime_jax.tasks import get_task
 from maritime_jax.tasks.base import Task
 from maritime_jax.training import target as target_mod
 from maritime_jax.training.config import HyperParams, TrainConfig
+from maritime_jax.training.config import has_policy_average
 from maritime_jax.training.config import has_target as config_has_target
 
 BLOCK_STEPS = 10
@@ -98,6 +103,7 @@ class TrainState:
     loss_sum: jax.Array  # (K,) running sums of the learner's K metrics (named loss_sum: checkpoint keys kept)
     log: jax.Array  # (episodes, len(log_fields)) per-episode metrics, row = episode id
     target: target_mod.TargetState | None = None  # the target-based stop (None: no target)
+    policy_avg: Any = None  # moving average of the learner's policy parameters (None: policy_average 0)
     log_fields: tuple[str, ...] = struct.field(pytree_node=False, default=())  # static: the log's columns
 
 
@@ -128,6 +134,7 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
     n = config.num_envs
     E = config.episodes
     has_target = config_has_target(config)  # static: the target-based stop (training/target.py)
+    averages = has_policy_average(config)  # static: the deployed policy is a moving average
 
     def init(key, hp: HyperParams) -> TrainState:
         k_agent, k_env, k_run = jax.random.split(key, 3)
@@ -139,14 +146,16 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
                       ret=jnp.zeros(n), length=jnp.zeros(n, jnp.int32), expert_carry=jnp.zeros(n),
                       loss_sum0=jnp.zeros((n, K)), updates0=jnp.zeros(n, jnp.int32))
         log = jnp.zeros((E, len(fields)), jnp.float32)
+        agent = learner.init(k_agent, hp)
         return TrainState(
-            agent=learner.init(k_agent, hp),
+            agent=agent,
             buffer=buffer.init(config.buffer_size, layout.width),
             ships=ships, key=k_run,
             next_episode=jnp.asarray(first_id + n, jnp.int32), completed=jnp.zeros((), jnp.int32),
             env_steps=jnp.zeros((), jnp.int32), credit=jnp.zeros((), jnp.int32),
             pending_extra=jnp.zeros((), jnp.int32), blocks=jnp.zeros((), jnp.int32), loss_sum=jnp.zeros(K),
-            log=log, target=target_mod.init(config.target_window) if has_target else None, log_fields=fields)
+            log=log, target=target_mod.init(config.target_window) if has_target else None,
+            policy_avg=learner.policy(agent) if averages else None, log_fields=fields)
 
     def behaviour(ts: TrainState, hp: HyperParams, noise, rand):
         """Actions (N, A) in [-1, 1] of every ship, the expert's new carries and its (clean) actions."""
@@ -235,7 +244,11 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
         key, k_s = jax.random.split(ts.key)
         rows = buffer.sample(ts.buffer, k_s, config.batch_size)
         agent, metrics = learner.update(ts.agent, rows, hp)
-        return ts.replace(agent=agent, key=key, loss_sum=ts.loss_sum + jnp.stack([metrics[k] for k in metric_names]))
+        avg = ts.policy_avg
+        if averages:  # static: Polyak-Ruppert averaging of the iterates, exponential (Polyak & Juditsky 1992)
+            avg = jax.tree_util.tree_map(lambda m, p: m + hp.policy_average * (p - m), avg, learner.policy(agent))
+        return ts.replace(agent=agent, key=key, policy_avg=avg,
+                          loss_sum=ts.loss_sum + jnp.stack([metrics[k] for k in metric_names]))
 
     def block(ts: TrainState, hp: HyperParams) -> TrainState:
         key, k_draw = jax.random.split(ts.key)
@@ -288,3 +301,10 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
         return jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), ts))[1]
 
     return init, (run_blocks_members if member_axis else run_blocks), train
+
+
+def deployed_policy(learner: learner_mod.Learner, ts: TrainState):
+    """The parameters a run deploys: the moving average of its policy where it keeps one
+    (``policy_average`` > 0), else the learner's ``policy`` of its last state. Only selects leaves, so it
+    works on states with a leading member axis too."""
+    return learner.policy(ts.agent) if ts.policy_avg is None else ts.policy_avg

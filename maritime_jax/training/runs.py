@@ -42,7 +42,7 @@ from maritime_jax.training import target as target_mod
 from maritime_jax.agents import learner as learner_mod
 from maritime_jax.training.config import TrainConfig
 from maritime_jax.training.episodes import episode_log, metric_names  # noqa: F401 (public here too)
-from maritime_jax.training.loop import TrainState, make_train
+from maritime_jax.training.loop import TrainState, deployed_policy, make_train
 from maritime_jax.training.records import CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, SUMMARY_FILE
 
 RUN_FILES = (CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE, SUMMARY_FILE, "returns.png", "losses.png", "tensorboard")
@@ -450,7 +450,8 @@ def load_run(run_dir: str) -> tuple[TrainConfig, TrainState]:
 def load_policy(run_dir: str):
     """``(actor_apply, actor_params)`` of a run: ``actor_apply(params, obs (..., 4)) -> action (...,)``.
 
-    The learner's deterministic policy (no exploration), whatever ``config.algo``.
+    The learner's deterministic policy (no exploration), whatever ``config.algo``: the parameters the run
+    deploys (:func:`~maritime_jax.training.loop.deployed_policy`).
     """
     config, ts = load_run(run_dir)
-    return learner_mod.policy_apply(config), jax.device_put(learner_mod.make(config).policy(ts.agent))
+    return learner_mod.policy_apply(config), jax.device_put(deployed_policy(learner_mod.make(config), ts))

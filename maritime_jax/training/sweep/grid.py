@@ -117,10 +117,11 @@ def make_members(base: TrainConfig, seeds: int, grid: dict[str, tuple] | None = 
 
 def static_key(config: TrainConfig) -> tuple:
     """What selects the compiled program: the static fields, and the static properties of traced ones
-    (a current, per-episode draws, a target-based stop). Members with equal keys share one program."""
+    (a current, per-episode draws, a target-based stop, a policy average). Members with equal keys share
+    one program."""
     return tuple((f, getattr(config, f)) for f in STATIC_FIELDS) + (
         ("has_current", config_mod.has_current(config)), ("randomises", config_mod.randomises_disturbances(config)),
-        ("has_target", config_mod.has_target(config)))
+        ("has_target", config_mod.has_target(config)), ("has_policy_average", config_mod.has_policy_average(config)))
 
 
 def group_members(members: Sequence[Member]) -> list[list[Member]]:

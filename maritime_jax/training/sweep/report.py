@@ -67,7 +67,7 @@ class SweepResult:
 
     members: list[Member]
     logs: list[np.ndarray]  # (episodes, len(log_fields[m])) per member
-    actors: list[np.ndarray]  # final flat actor params per member (the learner's ``policy``)
+    actors: list[np.ndarray]  # final flat actor params per member (the deployed policy, loop.deployed_policy)
     summary: dict
     states: list | None = None  # per-member final TrainState (host), when keep_states
     log_fields: list | None = None  # per-member columns of ``logs`` (the learner's metric names inside)

@@ -145,12 +145,14 @@ class Progress:
         """Take the results of batch rows ``rows`` from a host state (member axis first)."""
         import jax
 
-        policy = learner_mod.make(batch[0].config).policy
+        from maritime_jax.training.loop import deployed_policy
+
+        policies = deployed_policy(learner_mod.make(batch[0].config), host_state)
         for j in rows:
             m = batch[j]
             self.logs[m.index] = host_state.log[j]
             self.fields[m.index] = host_state.log_fields
-            self.actors[m.index] = np.asarray(policy(jax.tree_util.tree_map(lambda a, j=j: a[j], host_state.agent)))
+            self.actors[m.index] = np.asarray(jax.tree_util.tree_map(lambda a, j=j: a[j], policies))
             self.counters[m.index] = {"env_steps": int(host_state.env_steps[j]),
                                       "updates": int(host_state.agent.updates[j]),
                                       "completed": int(host_state.completed[j])}
