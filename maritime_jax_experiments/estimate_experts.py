@@ -12,8 +12,8 @@ task's 160-step limit, through the evaluator as ``random_goals.evaluate_paths``)
 - gains tuned (``maritime_jax.diff.tune.tune``, its defaults) on 32 other random destinations (another
   seed) as two-waypoint paths, i.e. on the training task's own geometry;
 - the gain set that reaches the most of 200 other random destinations (that seed) on a 12 x 12 x 8
-  log grid (K_p 0.2-20, K_d 0.25-16 and 0, Delta 1-10 L): selection by the training task's own
-  success, not by tracking error.
+  log grid (K_p 0.2-20, K_d 0.25-16 and 0, Delta 1-10 L), the fastest of equals: selection by the
+  training task's own success, not by tracking error.
 
 Reports per gain set the share reached, passed and timed out. docs/physics.md has the reading.
 """
@@ -55,11 +55,13 @@ def outcomes(vessel, gains: dict, n: int = 200) -> dict:
 
 
 def most_reached(vessel, n: int = 200) -> dict:
-    """The :data:`GRID` gain set reaching the most of ``n`` random destinations of :data:`TUNE_SEED` (the
-    first of equals, in grid order)."""
+    """The :data:`GRID` gain set reaching the most of ``n`` random destinations of :data:`TUNE_SEED`; among
+    equals the fastest (fewest steps on average, a time-limited episode counting its full length)."""
     K = np.stack(np.meshgrid(*GRID.values(), indexing="ij"), -1).reshape(-1, len(GRID)).astype(np.float32)
-    reached = np.stack([np.asarray(r["reached"]) for r in _fly(vessel, K, n, TUNE_SEED)]).mean(1)
-    best = int(np.argmax(reached))
+    out = _fly(vessel, K, n, TUNE_SEED)
+    reached = np.stack([np.asarray(r["reached"]) for r in out]).mean(1)
+    steps = np.stack([np.asarray(r["steps"]) for r in out]).mean(1)
+    best = int(np.lexsort((steps, -reached))[0])
     return {k: float(K[best, j]) for j, k in enumerate(GRID)}
 
 
