@@ -37,6 +37,8 @@ DISABLE_PASSES_FLAG = "--xla_disable_hlo_passes"
 MIN_CACHED_COMPILE_S = 0.2
 """Programs that compile faster than this are not written to the persistent cache (JAX's default is
 1 s, which would leave ``train``'s ~0.5 s ``init`` program out; below 0.2 s a cache read saves little)."""
+MIN_CACHED_COMPILE_ENV = "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"
+"""JAX's own variable for that threshold: where it is set, :func:`setup_compile_cache` keeps its value."""
 _OFF = ("0", "off", "false", "no", "none")
 
 
@@ -205,7 +207,8 @@ def setup_compile_cache(enabled: bool = True) -> str | None:
     version, so runs of other configs or versions never share one. JAX writes an entry with a plain
     (non-atomic) write, but a process that reads a half-written entry fails to decompress it, which
     JAX catches: it warns and compiles; two writers write the same bytes. A directory the user set
-    (``JAX_COMPILATION_CACHE_DIR``) is kept; ``enabled=False`` (or the variable set to ``0``) turns
+    (``JAX_COMPILATION_CACHE_DIR``) is kept, and so is a threshold set by :data:`MIN_CACHED_COMPILE_ENV`
+    (:func:`cached_compile_min_s`); ``enabled=False`` (or the variable set to ``0``) turns
     the cache off altogether. Takes effect only before the process's first compilation. There is no
     eviction (JAX's needs the ``filelock`` package): delete the directory to reclaim the space.
     """
@@ -224,8 +227,15 @@ def setup_compile_cache(enabled: bool = True) -> str | None:
               file=sys.stderr)
         return None
     jax.config.update("jax_compilation_cache_dir", directory)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_CACHED_COMPILE_S)
+    if cached_compile_min_s() is not None:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", cached_compile_min_s())
     return directory
+
+
+def cached_compile_min_s() -> float | None:
+    """The compile time below which :func:`setup_compile_cache` leaves a program out of the cache:
+    :data:`MIN_CACHED_COMPILE_S`, or None where :data:`MIN_CACHED_COMPILE_ENV` is set (JAX read it)."""
+    return None if MIN_CACHED_COMPILE_ENV in os.environ else MIN_CACHED_COMPILE_S
 
 
 @dataclasses.dataclass

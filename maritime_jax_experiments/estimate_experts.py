@@ -31,7 +31,7 @@ from maritime_jax.diff import tune
 from maritime_jax.sim import vessel_io
 from maritime_jax.tasks import following
 from maritime_jax_experiments import common, random_goals
-from maritime_jax_experiments.tune_gains import params_of
+from maritime_jax_experiments.tune_gains import params_of, product_points
 
 HERE = os.path.join("benchmarks", "results", "estimate")
 AUTHORS = {"kp": 4.0, "kd": 2.0, "lookahead": 2.0}
@@ -57,7 +57,7 @@ def outcomes(vessel, gains: dict, n: int = 200) -> dict:
 def most_reached(vessel, n: int = 200) -> dict:
     """The :data:`GRID` gain set reaching the most of ``n`` random destinations of :data:`TUNE_SEED`; among
     equals the fastest (fewest steps on average, a time-limited episode counting its full length)."""
-    K = np.stack(np.meshgrid(*GRID.values(), indexing="ij"), -1).reshape(-1, len(GRID)).astype(np.float32)
+    K = product_points(list(GRID.values()))
     out = _fly(vessel, K, n, TUNE_SEED)
     reached = np.stack([np.asarray(r["reached"]) for r in out]).mean(1)
     steps = np.stack([np.asarray(r["steps"]) for r in out]).mean(1)

@@ -69,8 +69,13 @@ def evaluate_all(kind, vessel, gains_sets: dict) -> dict:
 
 def grid_points(names, ranges: dict, n: int) -> np.ndarray:
     """``(n^d, d)`` float32: the n x ... x n log-spaced grid of the gains ``names`` over ``ranges[name]``."""
-    axes = [np.geomspace(*ranges[k], n) for k in names]
-    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(names)).astype(np.float32)
+    return product_points([np.geomspace(*ranges[k], n) for k in names])
+
+
+def product_points(axes) -> np.ndarray:
+    """``(prod len(axes[j]), d)`` float32: every combination of the values of the d ``axes``, the last
+    axis varying fastest."""
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(axes)).astype(np.float32)
 
 
 def params_of(K: np.ndarray, names) -> guidance.LOSParams:

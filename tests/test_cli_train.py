@@ -390,6 +390,20 @@ def test_compile_cache_can_be_turned_off(how):
     assert json.loads(p.stdout.strip().splitlines()[-1])["host"]["compile_cache_dir"] is None
 
 
+def test_compile_cache_keeps_jax_own_threshold(monkeypatch):
+    """A threshold set through JAX's variable (as this suite sets it, conftest) is JAX's to apply;
+    unset, setup_compile_cache applies the project's 0.2 s."""
+    import jax
+
+    from maritime_jax import host
+
+    monkeypatch.setenv(host.MIN_CACHED_COMPILE_ENV, "0")
+    assert host.cached_compile_min_s() is None
+    assert jax.config.jax_persistent_cache_min_compile_time_secs == 0.0  # this session: JAX read it at import
+    monkeypatch.delenv(host.MIN_CACHED_COMPILE_ENV)
+    assert host.cached_compile_min_s() == host.MIN_CACHED_COMPILE_S == 0.2
+
+
 def test_compile_cache_dir_rules(monkeypatch, tmp_path):
     from maritime_jax import host
 
