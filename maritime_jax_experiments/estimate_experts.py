@@ -56,7 +56,7 @@ def outcomes(vessel, gains: dict, n: int = 200) -> dict:
 
 def most_reached(vessel, n: int = 200) -> dict:
     """The :data:`GRID` gain set reaching the most of ``n`` random destinations of :data:`TUNE_SEED`; among
-    equals the fastest (fewest steps on average, a time-limited episode counting its full length)."""
+    equals the fastest (fewest steps on average over the destinations)."""
     K = product_points(list(GRID.values()))
     out = _fly(vessel, K, n, TUNE_SEED)
     reached = np.stack([np.asarray(r["reached"]) for r in out]).mean(1)
