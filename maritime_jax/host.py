@@ -227,8 +227,9 @@ def setup_compile_cache(enabled: bool = True) -> str | None:
               file=sys.stderr)
         return None
     jax.config.update("jax_compilation_cache_dir", directory)
-    if cached_compile_min_s() is not None:
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", cached_compile_min_s())
+    threshold = cached_compile_min_s()
+    if threshold is not None:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", threshold)
     return directory
 
 

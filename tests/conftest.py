@@ -1,9 +1,10 @@
 """Shared fixtures: a small training config and a compile cache for in-process training runs.
 
 The suite uses a persistent XLA compile cache of its own (a temporary directory, removed at exit),
-holding every program however quick to compile, never the user's: ``MARITIME_JAX_COMPILE_CACHE`` points every in-process CLI call and every
-subprocess there, and the session turns it on for library calls too, so a program compiled by one
-test (or an earlier ``pytest`` process of the same session) is loaded, not recompiled, by the next.
+holding every program however quick to compile, never the user's: ``MARITIME_JAX_COMPILE_CACHE``
+points every in-process CLI call and every subprocess there, and the session turns it on for library
+calls too, so a program compiled by one test (or an earlier ``pytest`` process of the same session) is
+loaded, not recompiled, by the next.
 """
 
 import atexit
@@ -13,12 +14,12 @@ import tempfile
 
 import pytest
 
-# Every program the session compiles goes into its cache, however quick (JAX reads this at import; CLI
-# subprocesses inherit it): the suite compiles ~3000 programs, most of them small ones that other
-# tests, the other worker and the subprocesses compile again.
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+from maritime_jax import host  # does not import jax
 
-from maritime_jax import host  # noqa: E402
+# Every program the session compiles goes into its cache, however quick (JAX reads this at its import;
+# CLI subprocesses inherit it): the suite compiles ~3000 programs, most of them small ones that other
+# tests, the other worker and the subprocesses compile again.
+os.environ.setdefault(host.MIN_CACHED_COMPILE_ENV, "0")
 
 # pytest-xdist workers inherit the controller's environment: they share its cache directory, and
 # only the process that made the directory removes it.
