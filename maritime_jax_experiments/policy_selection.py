@@ -10,8 +10,8 @@ which does not change the training) from the end of the expert phase on, the las
 Every snapshot flies the validation set: ``--val-paths`` random paths of the training task's generator
 (seed :data:`VALIDATION_SEED`, not the evaluation's), each once in calm water and once in a wind of its
 own (speed uniform in [0, :data:`WIND_MAX`] U, direction uniform), from ``--val-jitter`` jittered
-starts. A snapshot's score is its mean, over the validation cases, of its d_RMSE divided by LOS-PD
-4/2/2's on the same case (floored at :data:`PD_FLOOR` L), so a straight path, where both are near zero,
+starts. A snapshot's score is its mean, over the validation cases, of its d_RMSE divided by that of
+LOS-PD with the run's expert gains on the same case (floored at :data:`PD_FLOOR` L), so a straight path, where both are near zero,
 counts as much as a turning one. ``DIR_selected`` is the same sweep with each member's best-scoring
 snapshot in ``actors.npz``; its ``selection.json`` holds every score. ``python -m
 maritime_jax_experiments.beyond --sweep DIR --sweep DIR_selected --out E`` compares the two.
@@ -61,16 +61,18 @@ def snapshot_keeper(policy, first_episode: int, store: dict):
 
 
 def scores(cfg, snapshots: np.ndarray, cases) -> np.ndarray:
-    """Score of each of ``snapshots`` (K, P): mean over ``cases`` of its d_RMSE over LOS-PD 4/2/2's."""
+    """Score of each of ``snapshots`` (K, P): mean over ``cases`` of its d_RMSE over that of LOS-PD with the
+    run's expert gains (``cfg.kp``, ``cfg.kd``, ``cfg.lookahead``; 4/2/2 in the presets)."""
     import jax
 
     from maritime_jax.control.controllers import pd_controller, rl_controller
+    from maritime_jax.control.guidance import LOSParams
     from maritime_jax.sim import get_vessel
     from maritime_jax.tasks import get_task, tracking
     from maritime_jax.training import sweep
 
     vessel = get_vessel(cfg.vessel)
-    fn, p = pd_controller(vessel.max_rudder)
+    fn, p = pd_controller(vessel.max_rudder, LOSParams(kp=cfg.kp, kd=cfg.kd, lookahead=cfg.lookahead))
     pd = np.asarray(jax.device_get(tracking.run_cases(fn, p, cases, vessel).d_rmse), np.float64)
     rl_fn = rl_controller(sweep.member_actor_apply(cfg), vessel.max_rudder)
     obs = get_task(cfg.task).tracking_observation
@@ -79,7 +81,7 @@ def scores(cfg, snapshots: np.ndarray, cases) -> np.ndarray:
 
 
 def run(preset: str, seeds: int, every: int, out: str, val_paths: int = 100, val_jitter: int = 2,
-        overrides: dict | None = None) -> str:
+        overrides: dict | None = None, progress: bool = True) -> str:
     """Train the sweep (``preset`` with ``overrides``) into ``out``, select each member's snapshot and write
     ``out + "_selected"``; returns the latter's path."""
     host.setup_compile_cache()
@@ -91,7 +93,7 @@ def run(preset: str, seeds: int, every: int, out: str, val_paths: int = 100, val
     store: dict[int, list] = {}
     keep = snapshot_keeper(learner_mod.make(cfg).policy, cfg.pd_episodes, store)
     res = run_sweep(cfg, seeds=seeds, out=out, eval_paths=("eight-bottom-first",), preset=preset,
-                    tensorboard=False, progress=not overrides, progress_fn=keep)
+                    tensorboard=False, progress=progress, progress_fn=keep)
     cases = validation_cases(val_paths, val_jitter)
     chosen, record = {}, []
     for m in sorted(store):
@@ -121,9 +123,12 @@ def main(argv=None) -> int:
     p.add_argument("--every", type=int, default=200, help="episodes between snapshots (the sweep's chunk)")
     p.add_argument("--val-paths", type=int, default=100)
     p.add_argument("--val-jitter", type=int, default=2)
+    p.add_argument("--vessel", default=None, help="train on this vessel instead of the preset's")
+    p.add_argument("--kd", type=float, default=None, help="the expert's K_d instead of the preset's")
     p.add_argument("--out", required=True, metavar="DIR")
     a = p.parse_args(argv)
-    print("wrote", a.out, "and", run(a.preset, a.seeds, a.every, a.out, a.val_paths, a.val_jitter))
+    overrides = {k: v for k, v in (("vessel", a.vessel), ("kd", a.kd)) if v is not None}
+    print("wrote", a.out, "and", run(a.preset, a.seeds, a.every, a.out, a.val_paths, a.val_jitter, overrides))
     return 0
 
 

@@ -16,7 +16,8 @@ from test_experiments import TINY
 def selected(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("select") / "sweep")
     overrides = {k: v for k, v in TINY.items() if k != "chunk_episodes"}
-    sel = ps.run("default", seeds=2, every=4, out=out, val_paths=2, val_jitter=1, overrides=overrides)
+    sel = ps.run("default", seeds=2, every=4, out=out, val_paths=2, val_jitter=1, overrides=overrides,
+                 progress=False)
     return out, sel
 
 
