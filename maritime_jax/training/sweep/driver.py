@@ -67,6 +67,7 @@ class _SweepRun:
         the sweep indices of the batch's rows at this chunk, before any compaction it triggers."""
         if self.progress_fn is None:
             return None
+
         def callback(chunk: chunks.Chunk) -> None:  # never stops the loop: a sweep trains every member
             self.progress_fn([m.index for m in batch.members], chunk)
 
