@@ -52,6 +52,8 @@ def snapshot_keeper(policy, first_episode: int, store: dict):
     import jax
 
     def keep(members, chunk):
+        if chunk.completed.max() < first_episode:
+            return
         params = np.asarray(jax.device_get(policy(chunk.state.agent)))
         for row, m in enumerate(members):
             if chunk.completed[row] >= first_episode:
@@ -94,11 +96,13 @@ def run(preset: str, seeds: int, every: int, out: str, val_paths: int = 100, val
     keep = snapshot_keeper(learner_mod.make(cfg).policy, cfg.pd_episodes, store)
     res = run_sweep(cfg, seeds=seeds, out=out, eval_paths=("eight-bottom-first",), preset=preset,
                     tensorboard=False, progress=progress, progress_fn=keep)
-    cases = validation_cases(val_paths, val_jitter)
+    members = sorted(store)
+    every_score = scores(cfg, np.stack([p for m in members for _, p in store[m]]),
+                         validation_cases(val_paths, val_jitter))  # one evaluation of PD and every snapshot
+    per_member = np.split(every_score, np.cumsum([len(store[m]) for m in members])[:-1])
     chosen, record = {}, []
-    for m in sorted(store):
+    for m, s in zip(members, per_member):
         eps, params = zip(*store[m])
-        s = scores(cfg, np.stack(params), cases)
         best = int(np.argmin(s))
         chosen[f"m{m}"] = params[best]
         record.append({"member": m, "seed": res.members[m].seed, "episodes": list(eps), "scores": s.tolist(),
