@@ -3,8 +3,9 @@ training, as two sweep directories for :mod:`maritime_jax_experiments.beyond`.
 
     python -m maritime_jax_experiments.policy_average --preset surpass --rate 3e-4 --seeds 16 --out DIR
 
-trains ``maritime-jax sweep --preset P --policy-average RATE --seeds N`` in this process (one CPU device,
-final states kept) into ``DIR`` (its ``actors.npz``: the averaged policies, what the sweep deploys) and
+trains ``maritime-jax sweep --preset P --policy-average RATE --select-every 0 --seeds N`` in this process
+(one CPU device, final states kept; no policy selection, so the sweep deploys the average) into
+``DIR`` (its ``actors.npz``: the averaged policies, what the sweep deploys) and
 writes ``DIR_last`` beside it, the same sweep with ``actors.npz`` holding each member's last iterate.
 The average never feeds back into training, so the two differ only in the deployed parameters;
 ``python -m maritime_jax_experiments.beyond --sweep DIR --sweep DIR_last --out E`` compares them.
@@ -28,7 +29,7 @@ def run(preset: str, rate: float, seeds: int, out: str) -> str:
     from maritime_jax.training import presets
     from maritime_jax.training.sweep import ACTORS_FILE, run_sweep
 
-    cfg = presets.preset_config(preset, policy_average=rate)
+    cfg = presets.preset_config(preset, policy_average=rate, select_every=0)
     res = run_sweep(cfg, seeds=seeds, out=out, eval_paths=("eight-bottom-first",), keep_states=True,
                     preset=preset, tensorboard=False, progress=True)
     last = out.rstrip(os.sep) + "_last"

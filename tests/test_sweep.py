@@ -145,7 +145,7 @@ def test_traced_fields_never_change_the_compiled_program():
     from maritime_jax.training.config import RANGE_FIELDS
 
     fixed = TrainConfig(**TINY, current_speed=0.1, water_depth=2.0, target_success=0.5,  # every part on
-                        policy_average=0.01)
+                        policy_average=0.01, select_every=5)
     ranged = TrainConfig(**TINY, wind_speed_range=(0.0, 6.0), wind_dir_range=(-3.0, 3.0),
                          current_speed_range=(0.0, 0.3), current_dir_range=(-3.0, 3.0), water_depth_range=(1.5, 3.0))
     for base, fields in ((fixed, [f for f in TRACED_FIELDS if f not in RANGE_FIELDS]), (ranged, list(RANGE_FIELDS))):
@@ -154,8 +154,8 @@ def test_traced_fields_never_change_the_compiled_program():
         assert sweep.static_key(moved) == sweep.static_key(base)
         assert _traced(moved) == _traced(base), fields
     assert _traced(fixed.replace(critic_loss="huber")) != _traced(fixed)
-    # A part switched off is another program, and another group: its state has no target or average.
-    for off in ({"target_success": 0.0}, {"policy_average": 0.0}):
+    # A part switched off is another program, and another group: its state has no target, average or slots.
+    for off in ({"target_success": 0.0}, {"policy_average": 0.0}, {"select_every": 0}):
         assert sweep.static_key(fixed.replace(**off)) != sweep.static_key(fixed)
         assert _traced(fixed.replace(**off)) != _traced(fixed), off
 

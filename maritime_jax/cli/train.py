@@ -41,5 +41,9 @@ def cli_train(args) -> int:
         raise CLIError(str(e)) from None
     keys = ("preset", "episodes", "env_steps", "updates", "wall_s", "compile_s", "success_rate_last_500")
     print(" ".join(f"{k}={summary.get(k)}" for k in keys) + f" compile_cache_hit={summary['compile_cache']['hit']}")
+    if "selection" in summary:
+        sel = summary["selection"]
+        print(f"policy selection: deploys the policy after {sel['chosen_episodes']} episodes (validation score "
+              f"{sel['chosen_score']:.4f}, last iterate {sel['last_score']:.4f})")
     print(f"run written to {args.out}")
     return 0

@@ -150,6 +150,14 @@ class TrainConfig:
         "deploy an exponential moving average of the learner's policy parameters, updated after every gradient "
         "update with this rate (Polyak & Juditsky 1992), instead of its last iterate; training is unchanged; "
         "0 = the last iterate", "per update", traced=True, lo=0.0, hi=1.0, lo_open=True, off=0.0))
+    select_every: int = field(0, Spec(
+        "keep the deployed policy every select_every finished episodes and, after training, deploy the one from "
+        "the end of the expert phase on (or the last iterate) that tracks best on held-out validation paths "
+        "(training/selection.py); training is unchanged; 0, or no multiple below episodes, = the last iterate; "
+        "static", "episodes", lo=1, hi=10_000_000, off=0))
+    select_paths: int = field(100, Spec("validation random paths of the policy selection (select_every > 0), each "
+                                        "flown in calm water and in a random wind, from 2 jittered starts",
+                                        "paths", lo=1, hi=100_000))
     target_window: int = field(100, Spec("learner episodes over which target_success is measured; static",
                                          "episodes", lo=1, hi=1_000_000))
     chunk_episodes: int = field(250, Spec("progress, metrics and checkpoint granularity (never changes results)",
@@ -261,6 +269,12 @@ def has_policy_average(c: TrainConfig) -> bool:
     """Whether the run deploys a moving average of its policy (``policy_average`` > 0): static, it adds the
     average to the training state (:mod:`maritime_jax.training.loop`)."""
     return c.policy_average > 0.0
+
+
+def has_selection(c: TrainConfig) -> bool:
+    """Whether the run keeps policy snapshots for the selection (``select_every`` > 0 with a multiple of it
+    below ``episodes``): static, it adds the slots to the training state (:mod:`.selection`)."""
+    return 0 < c.select_every < c.episodes
 
 
 def randomises_disturbances(c: TrainConfig) -> bool:

@@ -33,7 +33,9 @@ linearly with the episode id (the learner decides how to use them); ids ``>= epi
 
 The deployed policy (:func:`deployed_policy`) is the learner's last iterate, or with ``policy_average``
 > 0 an exponential moving average of its policy parameters over the gradient updates, kept beside the
-learner's state; the average never feeds back into training.
+learner's state; the average never feeds back into training. With ``select_every`` > 0 each block also
+keeps that policy whenever the finished episodes cross a multiple of ``select_every``
+(:mod:`.selection`); after training the run deploys the snapshot that scored best on held-out paths.
 
 The per-episode log has the columns :func:`log_fields` of the learner's ``metric_names`` (each the
 mean over the updates made during the episode, NaN if none); the names travel with the state
@@ -55,9 +57,10 @@ from maritime_jax.control import controllers, guidance
 from maritime_jax.sim import get_vessel
 from maritime_jax.tasks import get_task
 from maritime_jax.tasks.base import Task
+from maritime_jax.training import selection
 from maritime_jax.training import target as target_mod
 from maritime_jax.training.config import HyperParams, TrainConfig
-from maritime_jax.training.config import has_policy_average
+from maritime_jax.training.config import has_policy_average, has_selection
 from maritime_jax.training.config import has_target as config_has_target
 
 BLOCK_STEPS = 10
@@ -104,6 +107,7 @@ class TrainState:
     log: jax.Array  # (episodes, len(log_fields)) per-episode metrics, row = episode id
     target: target_mod.TargetState | None = None  # the target-based stop (None: no target)
     policy_avg: Any = None  # moving average of the learner's policy parameters (None: policy_average 0)
+    snapshots: selection.Snapshots | None = None  # policies kept for the selection (None: select_every 0)
     log_fields: tuple[str, ...] = struct.field(pytree_node=False, default=())  # static: the log's columns
 
 
@@ -135,6 +139,7 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
     E = config.episodes
     has_target = config_has_target(config)  # static: the target-based stop (training/target.py)
     averages = has_policy_average(config)  # static: the deployed policy is a moving average
+    snapshots = has_selection(config)  # static: policies are kept for the selection (training/selection.py)
 
     def init(key, hp: HyperParams) -> TrainState:
         k_agent, k_env, k_run = jax.random.split(key, 3)
@@ -147,6 +152,7 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
                       loss_sum0=jnp.zeros((n, K)), updates0=jnp.zeros(n, jnp.int32))
         log = jnp.zeros((E, len(fields)), jnp.float32)
         agent = learner.init(k_agent, hp)
+        policy = learner.policy(agent) if averages or snapshots else None
         return TrainState(
             agent=agent,
             buffer=buffer.init(config.buffer_size, layout.width),
@@ -155,7 +161,8 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
             env_steps=jnp.zeros((), jnp.int32), credit=jnp.zeros((), jnp.int32),
             pending_extra=jnp.zeros((), jnp.int32), blocks=jnp.zeros((), jnp.int32), loss_sum=jnp.zeros(K),
             log=log, target=target_mod.init(config.target_window) if has_target else None,
-            policy_avg=learner.policy(agent) if averages else None, log_fields=fields)
+            policy_avg=policy if averages else None,
+            snapshots=selection.init(config, policy) if snapshots else None, log_fields=fields)
 
     def behaviour(ts: TrainState, hp: HyperParams, noise, rand):
         """Actions (N, A) in [-1, 1] of every ship, the expert's new carries and its (clean) actions."""
@@ -251,6 +258,7 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
                           loss_sum=ts.loss_sum + jnp.stack([metrics[k] for k in metric_names]))
 
     def block(ts: TrainState, hp: HyperParams) -> TrainState:
+        before = ts.completed
         key, k_draw = jax.random.split(ts.key)
         draws = draw_block(k_draw, task.params(config, hp, vessel))
         ts, _ = jax.lax.scan(lambda t, d: (vector_step(t, hp, d), None), ts.replace(key=key), draws)
@@ -267,6 +275,9 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
             return i + 1, gradient_update(t, hp)
 
         _, ts = jax.lax.while_loop(lambda c: (c[0] < n_upd) & can, body, (jnp.zeros((), jnp.int32), ts))
+        if snapshots:  # static: the policy at each multiple of select_every finished episodes
+            ts = ts.replace(snapshots=selection.record(ts.snapshots, before, ts.completed, _last_policy(learner, ts),
+                                                       config.select_every))
         return ts
 
     def finished(ts: TrainState):
@@ -303,8 +314,14 @@ def make_train(config: TrainConfig, learner: learner_mod.Learner | None = None, 
     return init, (run_blocks_members if member_axis else run_blocks), train
 
 
-def deployed_policy(learner: learner_mod.Learner, ts: TrainState):
-    """The parameters a run deploys: the moving average of its policy where it keeps one
-    (``policy_average`` > 0), else the learner's ``policy`` of its last state. Only selects leaves, so it
-    works on states with a leading member axis too."""
+def _last_policy(learner: learner_mod.Learner, ts: TrainState):
+    """The moving average of the policy where the run keeps one, else the learner's ``policy``."""
     return learner.policy(ts.agent) if ts.policy_avg is None else ts.policy_avg
+
+
+def deployed_policy(learner: learner_mod.Learner, ts: TrainState):
+    """The parameters a run deploys: the snapshot the policy selection chose (``select_every`` > 0, once
+    it has run), else the moving average of its policy where it keeps one (``policy_average`` > 0), else
+    the learner's ``policy`` of its last state. Works on states with a leading member axis too."""
+    last = _last_policy(learner, ts)
+    return last if ts.snapshots is None else selection.deployed(ts.snapshots, last)

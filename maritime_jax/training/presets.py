@@ -40,7 +40,7 @@ PAPER_TABLE1 = {
 SURPASS = {
     # docs/beyond.md: the families tried and why this one; docs/deviations.md: each change's effect.
     "task": "path", "algo": "td3", "episodes": 3000, "pd_episodes": 800, "bc_anneal_episodes": 1000,
-    "bc_final": 1.0, "mirror": True,
+    "bc_final": 1.0, "mirror": True, "select_every": 200,
 }
 
 FAST = {
@@ -56,7 +56,9 @@ PRESETS: dict[str, Preset] = {
                       "noise 0.3 rad, MSE critic loss", {}),
     "surpass": Preset("ours, to track better than the expert (docs/beyond.md): TD3 on the path-following task "
                       "(cross-track reward, turn preview), 800 expert episodes, cloning weight annealed 30 -> 1 "
-                      "over 1000 episodes, port-starboard mirror symmetry in the networks, 3000 episodes", SURPASS),
+                      "over 1000 episodes, port-starboard mirror symmetry in the networks, 3000 episodes, deploy "
+                      "the policy (of one every 200 episodes from the end of the expert phase) that tracks best "
+                      "on held-out validation paths", SURPASS),
     "fast": Preset("ours, for the least wall time to a competent controller (docs/performance.md): 8 ships in "
                    "parallel, 200 expert episodes, one update per 2 env steps, stop once the learner's last 100 "
                    "episodes reach 95 % success", FAST),

@@ -306,7 +306,7 @@ def _start(config: TrainConfig, outdir: records.OutDir | None, preset: str | Non
     hp = config_mod.hyperparams(config)
     prior_wall, timing, met_s = _prior_timing(out) if resuming else (0.0, records.CompileTiming(), None)
     ts = jax.device_put(_load_state(out, config, hp)) if resuming else None
-    if ts is not None and int(target_mod.done_episodes(ts.completed, target_mod.met(ts.target), config.episodes)) >= config.episodes:
+    if ts is not None and _finished(config, ts):
         return None, ts, hp, prior_wall, timing, None
     comp = compile_run(config, hp)
     timing += comp.timing
@@ -315,6 +315,36 @@ def _start(config: TrainConfig, outdir: records.OutDir | None, preset: str | Non
         if out:
             files.write_json(os.path.join(out, CONFIG_FILE), presets.with_preset(config, preset))
     return comp, ts, hp, prior_wall, timing, target_mod.FirstTime({} if met_s is None else {0: met_s})
+
+
+def _finished(config: TrainConfig, ts: TrainState) -> bool:
+    """Whether the run has trained all its episodes (or met its target)."""
+    return int(target_mod.done_episodes(ts.completed, target_mod.met(ts.target), config.episodes)) >= config.episodes
+
+
+def _select_policy(config: TrainConfig, ts: TrainState, out: str | None, summary: dict, progress: bool):
+    """Run the policy selection of a finished run that keeps snapshots and has not selected yet: record the
+    chosen slot in the state (and its checkpoint) and the scores in the summary (``summary["selection"]``)."""
+    from maritime_jax.training import selection
+
+    if ts.snapshots is None or int(ts.snapshots.selected) >= 0 or not _finished(config, ts):
+        return ts, summary
+    cases, vessel = selection.setup(config)
+    host_snaps = jax.device_get(ts.snapshots)
+    last = jax.device_get(deployed_policy(learner_mod.make(config), ts))
+    if progress:
+        print(f"policy selection: {len(selection.candidates(host_snaps.at, int(ts.completed), config.pd_episodes)) + 1}"
+              f" policies on {cases.num_cases} validation runs", flush=True)
+    t0 = time.perf_counter()
+    slot, rec = selection.select(config, host_snaps.at, host_snaps.params, last, int(ts.completed), cases, vessel)
+    rec["seconds"] = round(time.perf_counter() - t0, 3)
+    ts = ts.replace(snapshots=ts.snapshots.replace(selected=jnp.asarray(slot, jnp.int32)))
+    summary = {**summary, "wall_s": round(summary["wall_s"] + rec["seconds"], 3),
+               "selection": {**selection.describe(config), **rec}}
+    if out:
+        save_checkpoint(os.path.join(out, CHECKPOINT_FILE), ts, config)
+        files.write_json(os.path.join(out, SUMMARY_FILE), summary)
+    return ts, summary
 
 
 def _tensorboard_callback(tb, wall_now) -> chunks.ProgressFn:
@@ -383,7 +413,7 @@ def _train(config, outdir, progress, stop_after_chunks, preset, progress_fn, ten
     out = outdir.out if outdir is not None else None
     comp, ts, hp, prior_wall, timing, met_at = _start(config, outdir, preset)
     if comp is None:
-        return ts, _completed_summary(out, ts, config, preset)
+        return _select_policy(config, ts, out, _completed_summary(out, ts, config, preset), progress)
     resuming = outdir is not None and outdir.resuming
 
     def wall_now():
@@ -411,7 +441,7 @@ def _train(config, outdir, progress, stop_after_chunks, preset, progress_fn, ten
     bar.close()
     jax.block_until_ready(ts)
     cols = episode_log(ts)
-    summary = summary_now(ts, cols)
+    ts, summary = _select_policy(config, ts, out, summary_now(ts, cols), progress)
     if out:
         files.write_json(os.path.join(out, SUMMARY_FILE), summary)
         from maritime_jax.viz import curves

@@ -269,9 +269,41 @@ def _compile_groups(session: _SweepRun, start: int, batch: Batch | None) -> list
     return runners
 
 
+def _select_policies(session: _SweepRun) -> dict | None:
+    """The policy selection of every member that keeps snapshots (``select_every`` > 0): its deployed
+    policy becomes the chosen one. Returns the summary's ``selection`` record (None without one)."""
+    from maritime_jax.training import selection
+
+    prog, chosen = session.prog, []
+    cases, pd_cache = {}, {}
+    for i in sorted(prog.snapshots):
+        cfg = session.members[i].config
+        key = (cfg.vessel, cfg.select_paths)
+        if key not in cases:
+            cases[key] = selection.setup(cfg)
+            pd_cache[key] = {}
+        at, params = prog.snapshots[i]
+        slot, rec = selection.select(cfg, at, params, prog.actors[i], prog.counters[i]["completed"], *cases[key],
+                                     pd_cache=pd_cache[key])
+        if slot < len(at):
+            prog.actors[i] = params[slot]
+        chosen.append({"member": i, "seed": session.members[i].seed, **rec})
+        session.log(f"member {i}: deploys the policy after {rec['chosen_episodes']} episodes, validation score "
+                    f"{rec['chosen_score']:.4f} (last iterate {rec['last_score']:.4f})")
+    if not chosen:
+        return None
+    return {**selection.describe(session.base), "members": chosen}
+
+
 def _finish(session: _SweepRun, seeds, grid, eval_paths, preset, train_wall: float) -> SweepResult:
-    """Evaluate every member (one vmapped call per group), build the summary, write the files."""
+    """Select each member's policy where it keeps snapshots, evaluate every member (one vmapped call per
+    group), build the summary, write the files."""
     prog, members, base = session.prog, session.members, session.base
+    t_select = time.perf_counter()
+    selected = _select_policies(session)
+    select_s = time.perf_counter() - t_select
+    if selected is not None:
+        selected["seconds"] = round(select_s, 3)
     t_eval = time.perf_counter()
     evals = evaluate_members(members, prog.actors, session.groups, eval_paths)
     eval_s = time.perf_counter() - t_eval
@@ -279,11 +311,13 @@ def _finish(session: _SweepRun, seeds, grid, eval_paths, preset, train_wall: flo
     if session.tb:
         session.tb.close(members, cols)
     summary = build_summary(base, seeds, grid, members, cols, prog.counters, evals, eval_paths,
-                            wall_s=train_wall + eval_s, train_wall_s=train_wall, timing=prog.timing, eval_s=eval_s,
-                            groups=prog.groups, devices=session.devices, targets=prog.targets)
+                            wall_s=train_wall + select_s + eval_s, train_wall_s=train_wall, timing=prog.timing,
+                            eval_s=eval_s, groups=prog.groups, devices=session.devices, targets=prog.targets)
     if preset is not None:
         summary = {"preset": preset, "base_differs_from_preset": presets.differs_from_preset(base, preset),
                    **summary}
+    if selected is not None:
+        summary["selection"] = selected
     if session.out and session.writer:
         write_outputs(session.out, members, cols, prog.actors, summary, grid)
         session.log(f"sweep written to {session.out}")

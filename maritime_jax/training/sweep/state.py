@@ -134,6 +134,7 @@ class Progress:
     states: list | None = None
     targets: dict = dataclasses.field(default_factory=dict)  # member index -> its target's record
     met_at: target_mod.FirstTime = dataclasses.field(default_factory=target_mod.FirstTime)  # sweep wall time
+    snapshots: dict = dataclasses.field(default_factory=dict)  # member index -> (at (K,), params (K, P))
 
     @classmethod
     def empty(cls, n_members: int, keep_states: bool) -> "Progress":
@@ -159,6 +160,9 @@ class Progress:
             if host_state.target is not None:
                 t = jax.tree_util.tree_map(lambda a, j=j: a[j], host_state.target)
                 self.targets[m.index] = target_mod.summary(t, self.met_at.times.get(m.index))
+            if host_state.snapshots is not None:
+                self.snapshots[m.index] = (np.asarray(host_state.snapshots.at[j]),
+                                           np.asarray(host_state.snapshots.params[j]))
             if self.states is not None:
                 self.states[m.index] = jax.tree_util.tree_map(lambda a, j=j: a[j], host_state)
 
@@ -171,7 +175,9 @@ def save_checkpoint(path: str, prog: Progress, next_group: int, batch: Batch | N
     """Atomically write the sweep checkpoint: finished members, the running batch's state (its
     replay buffers trimmed to the filled rows) and where to go on."""
     done = {f"m{i}": {"log": prog.logs[i], "actor": prog.actors[i],
-                      "counts": np.array([c[k] for k in _COUNTS], np.int64)} for i, c in prog.counters.items()}
+                      "counts": np.array([c[k] for k in _COUNTS], np.int64),
+                      **({"snap_at": prog.snapshots[i][0], "snap_params": prog.snapshots[i][1]}
+                         if i in prog.snapshots else {})} for i, c in prog.counters.items()}
     meta = {"group": next_group, "finished": sorted(prog.counters), "groups": prog.groups,
             "compile_s": prog.timing.seconds, "wall_s": wall_s, "batch": None,
             "targets": {str(i): t for i, t in prog.targets.items()},
@@ -249,6 +255,8 @@ def load_checkpoint(path: str, members, groups, keep_states: bool):
         shapes = state_shapes(members[i].config)
         template["done"][f"m{i}"] = {"log": shapes.log, "actor": policy_shape(members[i].config),
                                      "counts": jax.ShapeDtypeStruct((len(_COUNTS),), np.int64)}
+        if shapes.snapshots is not None:
+            template["done"][f"m{i}"] |= {"snap_at": shapes.snapshots.at, "snap_params": shapes.snapshots.params}
     b = meta["batch"]
     if b is not None:
         n = len(b["members"])
@@ -268,6 +276,8 @@ def load_checkpoint(path: str, members, groups, keep_states: bool):
         d = tree["done"][f"m{i}"]
         prog.logs[i], prog.actors[i] = d["log"], d["actor"]
         prog.counters[i] = {k: int(v) for k, v in zip(_COUNTS, d["counts"])}
+        if "snap_at" in d:
+            prog.snapshots[i] = (np.asarray(d["snap_at"]), np.asarray(d["snap_params"]))
     batch = None
     if b is not None:
         batch = Batch(group=meta["group"], members=[members[i] for i in b["members"]], state=tree["batch"],
