@@ -158,6 +158,10 @@ def test_traced_fields_never_change_the_compiled_program():
     for off in ({"target_success": 0.0}, {"policy_average": 0.0}, {"select_every": 0}):
         assert sweep.static_key(fixed.replace(**off)) != sweep.static_key(fixed)
         assert _traced(fixed.replace(**off)) != _traced(fixed), off
+    # The selection's validation set is used on the host after training: one program, one group.
+    assert sweep.static_key(fixed.replace(select_paths=7)) == sweep.static_key(fixed)
+    assert _traced(fixed.replace(select_paths=7)) == _traced(fixed)
+    assert len(sweep.group_members(sweep.make_members(fixed, 1, sweep.parse_grid(["select_paths=2,7"])))) == 1
 
 
 def test_algo_is_static_learner_settings_traced():

@@ -11,6 +11,8 @@ How the members are batched:
   ``pd_episodes``, ``update_every``, ``noise_*``, expert gains, wind, ...) are leaves of the
   ``HyperParams`` argument: members that differ only in them (and in the seed) form one *group*,
   trained by ONE ``jit(shard_map(vmapped run_blocks))`` compiled once for the whole group.
+- :data:`~maritime_jax.training.sweep.grid.HOST_FIELDS` (``select_paths``) are used on the host after
+  training only: members that differ only in them share a group too.
 - Every other field (:data:`STATIC_FIELDS`) fixes array shapes or the program's structure (network
   sizes, ``buffer_size``, ``batch_size``, ``episodes``, ``num_envs``, ``expert``, ``critic_loss``,
   ``random_episodes``, ``max_steps``, ``substeps``, ``lr_decay_steps``, ``episode_end_update``, the

@@ -20,7 +20,10 @@ from maritime_jax.training.config import FIELDS, TRACED_FIELDS, TrainConfig
 DEFAULT_EVAL_PATHS = ("eight-bottom-first", "ellipse-starboard")
 UNSWEEPABLE = ("seed", "chunk_episodes")
 SWEEPABLE = tuple(f for f in FIELDS if f not in UNSWEEPABLE)
-STATIC_FIELDS = tuple(f for f in FIELDS if f not in TRACED_FIELDS and f not in UNSWEEPABLE)
+HOST_FIELDS = ("select_paths",)
+"""Sweepable fields that the compiled program never sees (the policy selection's validation set, used on
+the host after training): members that differ only in them share one compiled group."""
+STATIC_FIELDS = tuple(f for f in FIELDS if f not in TRACED_FIELDS and f not in UNSWEEPABLE and f not in HOST_FIELDS)
 """Fields that change the compiled program: one compiled group per distinct combination."""
 SUCCESS_TARGET = 0.95
 MAX_MEMBERS = 100_000
