@@ -41,7 +41,8 @@ from maritime_jax.training import runs
 DEAREST_FIRST = ("test_experiments.py", "test_reproduce_tasks.py", "test_sweep.py", "test_cli_train.py",
                  "test_td3.py", "test_disturbances.py", "test_vessels.py", "test_train.py", "test_reproduce_seeds.py",
                  "test_export.py", "test_selection.py", "test_distributed.py", "test_tasks.py",
-                 "test_hardening.py", "test_sac.py", "test_target.py", "test_cli_property.py", "test_evaluate.py", "test_env.py", "test_bench.py",
+                 "test_hardening.py", "test_sac.py", "test_target.py", "test_cli_property.py", "test_evaluate.py",
+                 "test_env.py", "test_bench.py",
                  "test_presets.py", "test_dynamics.py", "test_tune.py", "test_gymnasium.py", "test_animate.py",
                  "test_tensorboard.py", "test_brax.py", "test_identify.py", "test_readers.py", "test_host.py")
 

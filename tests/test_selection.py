@@ -137,8 +137,10 @@ def test_a_resumed_run_selects_the_uninterrupted_runs_policy(trained):
 
 def test_a_sweep_member_deploys_its_best_candidate_and_checkpoints_its_slots(trained):
     """Each member's actors.npz entry is its own best-scoring candidate (a sweep member equals the single
-    run up to float reassociation, so its scores are its own); the checkpoint holds the final slots."""
+    run up to float reassociation, so its scores are its own), and its kept state deploys it; the
+    checkpoint holds the final slots."""
     from maritime_jax.agents import learner as learner_mod
+    from maritime_jax.training.loop import deployed_policy
     from maritime_jax.training.sweep import group_members, load_checkpoint, make_members
 
     actors = np.load(os.path.join(trained["sweep"], "actors.npz"))
@@ -157,4 +159,5 @@ def test_a_sweep_member_deploys_its_best_candidate_and_checkpoints_its_slots(tra
         best = int(np.argmin(rec["scores"]))
         want = state.snapshots.params[cand[best]] if best < len(cand) else learner_mod.make(CFG).policy(state.agent)
         np.testing.assert_array_equal(actors[f"m{m}"], np.asarray(want))
+        np.testing.assert_array_equal(np.asarray(deployed_policy(learner_mod.make(CFG), state)), actors[f"m{m}"])
     assert summary["selection"]["every"] == EVERY and summary["selection"]["validation_paths"] == 2

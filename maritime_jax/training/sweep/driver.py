@@ -41,7 +41,6 @@ class _SweepRun:
         self.prog, self.bar = prog, bar
         self.tb = None  # a tensorboard.SweepLogger when event files are written
         self.outdir = None  # the records.OutDir of the sweep directory (process 0)
-        self.progress_fn = None  # the caller's per-chunk callback (run_sweep's progress_fn)
         self.t_start = time.perf_counter()
         self.progress_eps = {i: c["completed"] for i, c in prog.counters.items()}
         self.succ100: dict[int, float] = {i: float(last_success(prog.logs[i][None], prog.fields[i])[0])
@@ -61,17 +60,6 @@ class _SweepRun:
                 self.outdir.commit()  # the first checkpoint is ready: a replaced sweep's files go only now
             state_mod.save_checkpoint(os.path.join(self.out, CHECKPOINT_FILE), self.prog, next_group, batch,
                                       self.prog.wall_s + time.perf_counter() - self.t_start)
-
-    def caller_callback(self, batch: Batch):
-        """``progress_fn(members, chunk)`` of the caller for ``batch`` (None without one): ``members`` are
-        the sweep indices of the batch's rows at this chunk, before any compaction it triggers."""
-        if self.progress_fn is None:
-            return None
-
-        def callback(chunk: chunks.Chunk) -> None:  # never stops the loop: a sweep trains every member
-            self.progress_fn([m.index for m in batch.members], chunk)
-
-        return callback
 
     def static_diff(self, cfg) -> dict:
         return {f: format_value(getattr(cfg, f)) for f in STATIC_FIELDS if getattr(cfg, f) != getattr(self.base, f)}
@@ -98,8 +86,7 @@ class _SweepRun:
                                chunk_episodes=group.cfg.chunk_episodes, episodes_per_block=batch.eps_per_block,
                                completed=group.completed, metrics_fn=group.member_logs,
                                progress_fn=chunks.compose(group.see_targets, lambda c: self.show(g_i, batch, c),
-                                                          group.log_chunk, self.caller_callback(batch),
-                                                          group.on_chunk))
+                                                          group.log_chunk, group.on_chunk))
         jax.block_until_ready(ts)
         self.prog.harvest(batch.members, tree_to_host(ts), range(len(batch.members)))
         full = self.groups[g_i]
@@ -287,6 +274,9 @@ def _select_policies(session: _SweepRun) -> dict | None:
                                      pd_cache=pd_cache[key])
         if slot < len(at):
             prog.actors[i] = params[slot]
+        if prog.states is not None and prog.states[i] is not None:  # keep_states: a state deploys its choice
+            st = prog.states[i]
+            prog.states[i] = st.replace(snapshots=st.snapshots.replace(selected=np.asarray(slot, np.int32)))
         chosen.append({"member": i, "seed": session.members[i].seed, **rec})
         session.log(f"member {i}: deploys the policy after {rec['chosen_episodes']} episodes, validation score "
                     f"{rec['chosen_score']:.4f} (last iterate {rec['last_score']:.4f})")
@@ -329,7 +319,7 @@ def run_sweep(base: TrainConfig, seeds: int = 1, grid: dict[str, tuple] | None =
               out: str | None = None, *, eval_paths: Sequence[str] = DEFAULT_EVAL_PATHS,
               devices=None, vmap_width: int | None = None, compact=None, progress: bool = True,
               overwrite: bool = False, resume: bool = False, keep_states: bool = False, log=print,
-              preset: str | None = None, tensorboard: bool = True, progress_fn=None) -> SweepResult:
+              preset: str | None = None, tensorboard: bool = True) -> SweepResult:
     """Train every member of ``seeds`` × ``grid`` (see :mod:`maritime_jax.training.sweep`) and evaluate it.
 
     ``devices``: the devices to shard members over (default all of ``jax.devices()``). ``out``: the
@@ -346,10 +336,7 @@ def run_sweep(base: TrainConfig, seeds: int = 1, grid: dict[str, tuple] | None =
     whenever the batch can halve (tests). Returns a :class:`SweepResult`; only process 0 writes files.
     ``preset``: the name of the preset ``base`` started from, recorded in ``config.json`` and
     ``summary.json``. ``tensorboard``: write TensorBoard event files, one run per member
-    (:mod:`maritime_jax.training.tensorboard`), into ``out/tensorboard``. ``progress_fn(members, chunk)``:
-    called after every chunk of every group with the :class:`~maritime_jax.training.chunks.Chunk` (its
-    ``state`` the batch's training state, one row per member and any padding after them) and the sweep
-    indices of those rows (its return value is ignored).
+    (:mod:`maritime_jax.training.tensorboard`), into ``out/tensorboard``.
     """
     t_start = time.perf_counter()
     grid = dict(grid or {})
@@ -357,7 +344,6 @@ def run_sweep(base: TrainConfig, seeds: int = 1, grid: dict[str, tuple] | None =
         base, seeds, grid, out, eval_paths=eval_paths, devices=devices, vmap_width=vmap_width, compact=compact,
         progress=progress, overwrite=overwrite, resume=resume, keep_states=keep_states, log=log, preset=preset,
         tensorboard=tensorboard)
-    session.progress_fn = progress_fn
     try:
         for first, runner, c_s in _compile_groups(session, start, batch):
             session.train_group(first.group, first, runner, c_s)
