@@ -136,10 +136,15 @@ class Flat:
     def __init__(self, module, *example_inputs):
         self.module = module
         self._example = example_inputs
-        shapes = jax.eval_shape(module.init, jax.random.PRNGKey(0), *example_inputs)
-        zeros = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), shapes)
-        flat, self.unravel = ravel_pytree(zeros)
-        self.size = flat.shape[0]
+        unravel = []
+
+        def ravel(key):  # abstract: no eager op runs (each would compile a kernel of its own)
+            flat, fn = ravel_pytree(module.init(key, *example_inputs))
+            unravel.append(fn)  # static: sizes and shapes only, no tracer
+            return flat
+
+        self.size = jax.eval_shape(ravel, jax.random.PRNGKey(0)).shape[0]
+        self.unravel = unravel[0]
 
     def init(self, key):
         """``(size,)`` float32 parameters drawn with :func:`init_params`."""
