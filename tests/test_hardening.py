@@ -112,6 +112,9 @@ def test_memory_estimate_counts_the_replay_buffer():
     assert need >= guards.STATE_COPIES * 100_000 * 10 * 4
     with pytest.raises(records.RecordError, match="needs about"):
         guards.check_fits(SMALL.replace(buffer_size=100_000), memory=need - 1)
+    # several members: a compaction holds the larger batch and the smaller one at once
+    many = guards.check_fits(SMALL.replace(buffer_size=100_000), members=4, memory=1 << 62)
+    assert many >= (guards.STATE_COPIES + 1) * 4 * 100_000 * 10 * 4
 
 
 def test_overflowing_vessel_file_is_one_line_everywhere(tmp_path, capsys, run_copy):

@@ -20,6 +20,9 @@ from maritime_jax.training.records import RecordError
 STATE_COPIES = 2
 """Copies of the training state the estimate counts: the state and the chunk program's working copy
 and temporaries (the state is donated, so a third full copy is never live)."""
+COMPACTION_COPIES = 1
+"""Further copies a sweep of several members counts: compacting its unfinished members builds the
+smaller batch while the larger one is still live."""
 
 
 class Diverged(RecordError):
@@ -47,9 +50,9 @@ def state_bytes(config) -> int:
 
 def check_fits(config, members: int = 1, memory: int | None = None) -> int:
     """The estimated bytes ``members`` runs of ``config`` need (:data:`STATE_COPIES` copies of the
-    state); :class:`RecordError` (one line, naming the sizes that drive it) if more than ``memory``
+    state, and :data:`COMPACTION_COPIES` more for several members); :class:`RecordError` (one line, naming the sizes that drive it) if more than ``memory``
     (default :func:`physical_memory`)."""
-    need = STATE_COPIES * members * state_bytes(config)
+    need = (STATE_COPIES + (COMPACTION_COPIES if members > 1 else 0)) * members * state_bytes(config)
     memory = physical_memory() if memory is None else memory
     if memory is not None and need > memory:
         raise RecordError(
