@@ -6,7 +6,9 @@ it) and ``maritime-jax train`` runs (one seed each, timed alone):
 - ``--grid DIR`` (repeatable): a sweep over fast configurations; per grid point (cell) the members that met the
   target, the episodes, env steps and gradient updates at that point, and eight-bottom-first d_RMSE;
   with ``--time-cells`` each cell's base seed is also trained alone (``run_training``, in memory) for
-  its wall time to target, the Pareto front's time axis.
+  its wall time to target, the Pareto front's time axis: the median of ``--repeats`` runs (3) after one
+  that fills the persistent compile cache, so that the programs load from it as a user's repeated
+  run's do.
 - ``--sweep NAME=DIR`` with ``--single NAME=RUN``: a preset's 16-seed sweep and one timed run of it.
   Success (moving average over 100 episodes) against wall time, median and interquartile band over the
   members; a member's episode is placed at the single run's wall time for the same env steps
@@ -38,7 +40,7 @@ def _summary(d: str) -> dict:
     return files.read_json(os.path.join(d, sweep.SUMMARY_FILE), "sweep summary")
 
 
-def grid_cells(grid_dir: str, time_cells: bool) -> list[dict]:
+def grid_cells(grid_dir: str, time_cells: bool, repeats: int = 1) -> list[dict]:
     """Per grid point of a sweep: its members' target records and eight d_RMSE (and a timed run)."""
     cells: dict[str, dict] = {}
     for r in _summary(grid_dir)["member_results"]:
@@ -49,25 +51,32 @@ def grid_cells(grid_dir: str, time_cells: bool) -> list[dict]:
         rows = c["rows"]
         met = [r for r in rows if r.get("target_met")]
         eight = [r["eval"]["eight-bottom-first"]["d_rmse"] for r in rows if "eight-bottom-first" in r["eval"]]
-        label = c["label"] if c["label"] != "all seeds" else os.path.basename(os.path.normpath(grid_dir))
+        name = os.path.basename(os.path.normpath(grid_dir))
+        label = name if c["label"] == "all seeds" else f"{name}: {c['label']}"
         cell = {"label": label, "members": len(rows), "target_met": len(met),
                 **{k: float(np.median([r[k] for r in met])) if met else None
                    for k in ("target_met_episodes", "target_met_env_steps", "updates")},
                 "eight_mean": float(np.mean(eight)) if eight else None,
                 "eight_std": float(np.std(eight, ddof=1)) if len(eight) > 1 else None}
         if time_cells:
-            cell["timed"] = timed_run(config_mod.from_dict(c["config"]))
+            cell["timed"] = timed_run(config_mod.from_dict(c["config"]), repeats)
         out.append(cell)
     return out
 
 
-def timed_run(cfg) -> dict:
-    """One in-memory training run of ``cfg`` (as ``maritime-jax train``): wall, compile, time to target."""
+def timed_run(cfg, repeats: int = 1) -> dict:
+    """In-memory training runs of ``cfg`` (as ``maritime-jax train``) after one that fills the persistent
+    compile cache: the wall, compile and time to target of the run with the median time of ``repeats``
+    (an odd count), and every run's time to target (``times_s``)."""
     from maritime_jax.training.runs import run_training
 
-    _, s = run_training(cfg, None, progress=False, tensorboard=False)
-    return {k: s.get(k) for k in ("wall_s", "compile_s", "run_s", "time_to_target_s", "target_met_episodes",
-                                  "env_steps", "updates", "success_rate_last_500")}
+    keys = ("wall_s", "compile_s", "run_s", "time_to_target_s", "target_met_episodes", "env_steps", "updates",
+            "success_rate_last_500")
+    run_training(cfg, None, progress=False, tensorboard=False)
+    runs = [run_training(cfg, None, progress=False, tensorboard=False)[1] for _ in range(repeats)]
+    times = [r["time_to_target_s"] if r.get("time_to_target_s") is not None else r["wall_s"] for r in runs]
+    median = runs[int(np.argsort(times)[len(times) // 2])]
+    return {**{k: median.get(k) for k in keys}, "times_s": times}
 
 
 def success_vs_wall(sweep_dir: str, run_dir: str, grid_s: np.ndarray) -> dict:
@@ -174,17 +183,25 @@ def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]
 
 def table(doc: dict) -> str:
     lines = ["| cell | seeds met target | episodes at target (median) | env steps | updates | eight d_RMSE (L) "
-             "| one seed: time to target / wall (s) |", "|---|---|---|---|---|---|---|"]
+             "| one seed: time to target, median (range) (s) |", "|---|---|---|---|---|---|---|"]
     for c in doc.get("grid", []):
         t = c.get("timed") or {}
         eight = "-" if c["eight_mean"] is None else f"{c['eight_mean']:.4f} ± {c['eight_std'] or 0:.4f}"
         lines.append(f"| {c['label']} | {c['target_met']}/{c['members']} | {c['target_met_episodes']} "
                      f"| {c['target_met_env_steps']} | {c['updates']} | {eight} "
-                     f"| {t.get('time_to_target_s')} / {t.get('wall_s')} |")
+                     f"| {_times(t)} |")
     for name, rg in doc.get("random_goals", {}).items():
         lines += ["", f"{name}: success on 200 fresh random destinations per seed: min {min(rg[:-1]):.3f}, "
                       f"median {np.median(rg[:-1]):.3f}; LOS-PD {rg[-1]:.3f}"]
     return "\n".join(lines) + "\n"
+
+
+def _times(t: dict) -> str:
+    """A timed cell's median time to target and the range of its runs ("-" if it was not timed)."""
+    if not t:
+        return "-"
+    times = t.get("times_s") or [t.get("time_to_target_s")]
+    return f"{t.get('time_to_target_s')} ({min(times):.2f}-{max(times):.2f})"
 
 
 def _pairs(items: list[str], what: str) -> dict[str, str]:
@@ -201,17 +218,24 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m maritime_jax_experiments.fast_track", description=__doc__.split("\n\n")[0])
     p.add_argument("--grid", action="append", default=[], metavar="DIR")
     p.add_argument("--time-cells", action="store_true")
+    p.add_argument("--repeats", type=int, default=3, help="timed runs per cell (odd); the median is kept")
     p.add_argument("--sweep", action="append", default=[], metavar="NAME=DIR")
     p.add_argument("--single", action="append", default=[], metavar="NAME=RUN")
     p.add_argument("--random-goals", action="append", default=[], metavar="NAME")
     p.add_argument("--max-wall", type=float, default=60.0)
     p.add_argument("--out", required=True, metavar="DIR")
     a = p.parse_args(argv)
+    if a.repeats < 1 or a.repeats % 2 == 0:
+        p.error(f"--repeats must be an odd count >= 1, got {a.repeats}")
     sweeps, singles = _pairs(a.sweep, "--sweep"), _pairs(a.single, "--single")
     os.makedirs(a.out, exist_ok=True)
     doc: dict = {}
+    if a.time_cells:
+        from maritime_jax import host
+
+        host.setup_compile_cache()
     if a.grid:
-        doc["grid"] = [c for g in a.grid for c in grid_cells(g, a.time_cells)]
+        doc["grid"] = [c for g in a.grid for c in grid_cells(g, a.time_cells, a.repeats)]
         if a.time_cells:
             plot_pareto(os.path.join(a.out, "pareto.png"), doc["grid"])
     grid_s = np.linspace(0.0, a.max_wall, 241)

@@ -89,7 +89,7 @@ def test_help_lists_presets_and_field_docs(command):
         assert flat(describe(name, spec, C.FIELDS[name].default, C.SPECS.get(spec.of))) in text, name
     assert "--critic-loss {huber,mse}" in text and "(default mse; preset paper: huber)" in text
     assert "[rad]; valid: [0, 3.14159] (default 0.3; preset paper: 0.0)" in text  # expert_noise_std's unit, range, values
-    assert "[episodes]; valid: [0, episodes] (default 2000; preset surpass: 800; preset fast: 200)" in text  # a bound: a field
+    assert "[episodes]; valid: [0, episodes] (default 2000; preset surpass: 800; preset fast: 150)" in text  # a bound: a field
     assert " V " not in text
 
 

@@ -45,8 +45,8 @@ SURPASS = {
 
 FAST = {
     # docs/performance.md: the time-to-target sweep this configuration was picked from.
-    "num_envs": 8, "pd_episodes": 200, "update_every": 2, "noise_episodes": 2000, "episodes": 3000,
-    "target_success": 0.95, "target_window": 100,
+    "num_envs": 8, "pd_episodes": 150, "update_every": 6, "actor_lr": 1.6e-2, "noise_episodes": 2000,
+    "episodes": 3000, "target_success": 0.95, "target_window": 100,
 }
 
 PRESETS: dict[str, Preset] = {
@@ -60,8 +60,8 @@ PRESETS: dict[str, Preset] = {
                       "the policy (of one every 200 episodes from the end of the expert phase) that tracks best "
                       "on held-out validation paths", SURPASS),
     "fast": Preset("ours, for the least wall time to a competent controller (docs/performance.md): 8 ships in "
-                   "parallel, 200 expert episodes, one update per 2 env steps, stop once the learner's last 100 "
-                   "episodes reach 95 % success", FAST),
+                   "parallel, 150 expert episodes, one update per 6 env steps at an actor learning rate of 0.016, "
+                   "stop once the learner's last 100 episodes reach 95 % success", FAST),
 }
 """Named presets; precedence on the CLI: preset < ``--config`` file < explicit ``--field`` flags."""
 DEFAULT_PRESET = "default"
