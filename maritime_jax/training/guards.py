@@ -50,8 +50,8 @@ def state_bytes(config) -> int:
 
 def check_fits(config, members: int = 1, memory: int | None = None) -> int:
     """The estimated bytes ``members`` runs of ``config`` need (:data:`STATE_COPIES` copies of the
-    state, and :data:`COMPACTION_COPIES` more for several members); :class:`RecordError` (one line, naming the sizes that drive it) if more than ``memory``
-    (default :func:`physical_memory`)."""
+    state, and :data:`COMPACTION_COPIES` more for several members); :class:`RecordError` (one line,
+    naming the sizes that drive it) if more than ``memory`` (default :func:`physical_memory`)."""
     need = (STATE_COPIES + (COMPACTION_COPIES if members > 1 else 0)) * members * state_bytes(config)
     memory = physical_memory() if memory is None else memory
     if memory is not None and need > memory:
