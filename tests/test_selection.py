@@ -59,7 +59,7 @@ def trained(tmp_path_factory):
     ts_b, summary_b = runs.run_training(CFG, b, resume=True, progress=False, tensorboard=False)
     swept = run_sweep(CFG, seeds=2, out=s, eval_paths=(), progress=False, tensorboard=False, keep_states=True,
                       log=lambda *_: None)
-    return {"a": a, "ts": ts, "summary": summary, "ts_b": ts_b, "summary_b": summary_b, "sweep": s,
+    return {"a": a, "b": b, "ts": ts, "summary": summary, "ts_b": ts_b, "summary_b": summary_b, "sweep": s,
             "swept": swept}
 
 
@@ -133,6 +133,9 @@ def test_a_resumed_run_selects_the_uninterrupted_runs_policy(trained):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     drop = lambda r: {k: v for k, v in r.items() if k != "seconds"}  # noqa: E731
     assert drop(trained["summary_b"]["selection"]) == drop(trained["summary"]["selection"])
+    for run, summary in ((trained["a"], trained["summary"]), (trained["b"], trained["summary_b"])):
+        with open(os.path.join(run, runs.SUMMARY_FILE)) as f:  # the written summary holds the selection
+            assert json.load(f)["selection"] == summary["selection"]
 
 
 def test_a_sweep_member_deploys_its_best_candidate_and_checkpoints_its_slots(trained):

@@ -324,7 +324,8 @@ def _finished(config: TrainConfig, ts: TrainState) -> bool:
 
 def _select_policy(config: TrainConfig, ts: TrainState, out: str | None, summary: dict, progress: bool):
     """Run the policy selection of a finished run that keeps snapshots and has not selected yet: record the
-    chosen slot in the state (and its checkpoint) and the scores in the summary (``summary["selection"]``)."""
+    chosen slot in the state (and its checkpoint) and the scores in a new summary (``summary["selection"]``;
+    the caller writes it). Without a selection to run, returns ``ts`` and ``summary`` themselves."""
     from maritime_jax.training import selection
 
     if ts.snapshots is None or int(ts.snapshots.selected) >= 0 or not _finished(config, ts):
@@ -343,7 +344,6 @@ def _select_policy(config: TrainConfig, ts: TrainState, out: str | None, summary
                "selection": {**selection.describe(config), **rec}}
     if out:
         save_checkpoint(os.path.join(out, CHECKPOINT_FILE), ts, config)
-        files.write_json(os.path.join(out, SUMMARY_FILE), summary)
     return ts, summary
 
 
@@ -413,7 +413,11 @@ def _train(config, outdir, progress, stop_after_chunks, preset, progress_fn, ten
     out = outdir.out if outdir is not None else None
     comp, ts, hp, prior_wall, timing, met_at = _start(config, outdir, preset)
     if comp is None:
-        return _select_policy(config, ts, out, _completed_summary(out, ts, config, preset), progress)
+        done = _completed_summary(out, ts, config, preset)
+        ts, summary = _select_policy(config, ts, out, done, progress)
+        if out and summary is not done:  # it selected now: the summary gains its record
+            files.write_json(os.path.join(out, SUMMARY_FILE), summary)
+        return ts, summary
     resuming = outdir is not None and outdir.resuming
 
     def wall_now():
