@@ -415,7 +415,7 @@ def _train(config, outdir, progress, stop_after_chunks, preset, progress_fn, ten
     if comp is None:
         done = _completed_summary(out, ts, config, preset)
         ts, summary = _select_policy(config, ts, out, done, progress)
-        if out and summary is not done:  # it selected now: the summary gains its record
+        if out and summary is not done:  # it selected in this call: the summary gains its record
             files.write_json(os.path.join(out, SUMMARY_FILE), summary)
         return ts, summary
     resuming = outdir is not None and outdir.resuming
